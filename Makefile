@@ -1,0 +1,29 @@
+# Two entry points (README): `make demo` runs every stage on a synthetic session,
+# `make test` runs lint and the whole test suite. Both set up .venv when it is missing.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+DEMO ?= demo
+
+.PHONY: setup demo test lint bench clean
+
+$(BIN)/tacdata: pyproject.toml requirements.lock
+	@bash scripts/bootstrap.sh "$(VENV)"
+
+setup: $(BIN)/tacdata
+
+demo: setup
+	@bash scripts/demo.sh "$(BIN)" "$(DEMO)"
+
+lint: setup
+	$(BIN)/ruff check tacdata tests benchmarks
+
+test: setup
+	$(BIN)/ruff check tacdata tests benchmarks
+	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/python benchmarks/run_all.py
+
+clean:
+	rm -rf $(DEMO) .pytest_cache .ruff_cache

@@ -1,0 +1,72 @@
+"""``tacdata synth``: record a synthetic tactile-rig session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from tacdata.cli.common import fail, progress_bar
+from tacdata.errors import TacdataError
+
+
+def synth(
+    out: Annotated[Path, typer.Argument(help="Session root to write (created if absent; episodes are appended).")],
+    task: Annotated[
+        list[str],
+        typer.Option("--task", "-t", help="Task preset, repeatable: plug, fruit, chip, bottle, card, or 'all'."),
+    ] = ["plug"],  # noqa: B006
+    episodes: Annotated[int, typer.Option(help="Episodes per task.", min=1)] = 4,
+    seed: Annotated[int, typer.Option(help="Seed; the same seed writes the same session.")] = 0,
+    rgb_size: Annotated[str, typer.Option(help="RGB camera size HxW.")] = "480x640",
+    tactile_size: Annotated[str, typer.Option(help="Tactile sensor size HxW.")] = "480x640",
+    fps: Annotated[int, typer.Option(help="Control and camera rate (Hz).")] = 30,
+    tactile_gop: Annotated[int, typer.Option(help="HEVC keyframe interval of the tactile streams.")] = 120,
+    scenecut: Annotated[bool, typer.Option(help="Let x265 add scene-cut keyframes to tactile streams.")] = False,
+    jitter_ms: Annotated[float, typer.Option(help="Camera timestamp jitter (std, ms).")] = 1.5,
+    drop_rate: Annotated[float, typer.Option(help="Probability an RGB camera drops a frame.")] = 0.003,
+    second_third_view: Annotated[bool, typer.Option(help="Record the optional second third-person camera.")] = True,
+    operators: Annotated[int, typer.Option(help="Spread episodes over this many operator folders.")] = 1,
+    workers: Annotated[int, typer.Option(help="Episodes recorded in parallel.")] = 1,
+) -> None:
+    """Record a synthetic Flexiv + InTac teleop session in the raw folder layout.
+
+    Writes OUT/<date>/<operator>/episode_NNNN/ folders (videos, timestamps, CSVs,
+    metadata.json) and OUT/ground_truth.json with the true holds, contact onsets and dropped
+    frames. Example: tacdata synth raw --task plug --task fruit --episodes 4 --seed 0
+    """
+    from tacdata.synth import PRESETS, SynthConfig, record_session
+
+    tasks = tuple(PRESETS) if "all" in task else tuple(task)
+    try:
+        config = SynthConfig(
+            tasks=tasks,
+            episodes=episodes,
+            seed=seed,
+            fps=fps,
+            rgb_size=_size(rgb_size),
+            tactile_size=_size(tactile_size),
+            tactile_gop=tactile_gop,
+            tactile_scenecut=scenecut,
+            jitter_ms=jitter_ms,
+            drop_rate=drop_rate,
+            second_third_view=second_third_view,
+            operators=operators,
+        )
+        with progress_bar(total=len(tasks) * episodes, desc="synth", unit="ep") as bar:
+            truths = record_session(out, config, workers=workers, progress=lambda t: bar.update(1))
+    except TacdataError as exc:
+        fail(exc)
+    frames = sum(t.frames for t in truths)
+    typer.echo(f"wrote {len(truths)} episodes ({frames} frames) to {out}; ground truth in {out / 'ground_truth.json'}")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise typer.BadParameter(f"expected HxW such as 480x640, got {text!r}") from None
+    if h < 16 or w < 16 or h % 2 or w % 2:
+        raise typer.BadParameter(f"size {text!r}: both sides must be even and at least 16")
+    return h, w

@@ -1,0 +1,74 @@
+"""Pick the reader for a source path from a registry, not an if/elif chain.
+
+A source kind registers a *probe* (does this path look like mine?) and an *opener* (yield the
+episodes under it). MCAP and bag readers register themselves the same way as folders.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from tacdata.errors import SourceError
+from tacdata.sources.base import EpisodeReader
+
+__all__ = ["SourceKind", "open_episodes", "register_source", "source_kinds"]
+
+
+@dataclass(frozen=True)
+class SourceKind:
+    """A registered kind of raw source."""
+
+    name: str
+    probe: Callable[[Path], bool]
+    open: Callable[[Path], Iterator[EpisodeReader]]
+    priority: int = 0
+
+
+_REGISTRY: list[SourceKind] = []
+
+
+def register_source(kind: SourceKind) -> None:
+    """Add a source kind; higher ``priority`` is probed first."""
+    _REGISTRY[:] = [k for k in _REGISTRY if k.name != kind.name]
+    _REGISTRY.append(kind)
+    _REGISTRY.sort(key=lambda k: -k.priority)
+
+
+def source_kinds() -> list[SourceKind]:
+    """Registered source kinds, in probe order."""
+    _load_builtin()
+    return list(_REGISTRY)
+
+
+def open_episodes(path: Path) -> Iterator[EpisodeReader]:
+    """Yield every episode under ``path`` from the first source kind that claims it."""
+    path = Path(path)
+    if not path.exists():
+        raise SourceError(f"source {path} does not exist; check the path", file=path)
+    for kind in source_kinds():
+        if kind.probe(path):
+            yield from kind.open(path)
+            return
+    raise SourceError(
+        f"no reader recognises {path} (known kinds: {', '.join(k.name for k in _REGISTRY)})", file=path
+    )
+
+
+_LOADED = False
+
+
+def _load_builtin() -> None:
+    global _LOADED
+    if _LOADED:
+        return
+    _LOADED = True
+    from tacdata.sources.folder.reader import FolderEpisode, discover_episodes
+
+    def _open_folder(root: Path) -> Iterator[EpisodeReader]:
+        base = root if len(discover_episodes(root)) != 1 or discover_episodes(root)[0] != root else root.parent
+        for ep in discover_episodes(root):
+            yield FolderEpisode(ep, root=base)
+
+    register_source(SourceKind(name="folder", probe=lambda p: p.is_dir(), open=_open_folder, priority=-10))

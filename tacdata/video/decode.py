@@ -1,0 +1,114 @@
+"""Decode video files frame by frame, never holding more than one frame."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import av
+import numpy as np
+
+from tacdata.errors import DecodeError
+
+__all__ = ["DecodedFrame", "VideoProbe", "count_frames", "iter_decoded", "probe"]
+
+
+@dataclass(frozen=True)
+class DecodedFrame:
+    """A decoded frame: index in presentation order, RGB pixels and the codec keyframe flag."""
+
+    index: int
+    image: np.ndarray
+    keyframe: bool
+    pts_s: float | None
+
+
+@dataclass(frozen=True)
+class VideoProbe:
+    """Container-level facts about a video file (no decoding)."""
+
+    codec: str
+    width: int
+    height: int
+    frames: int | None
+    fps: float | None
+    pix_fmt: str | None
+
+
+def probe(path: Path, *, stream: str | None = None, episode: str | None = None) -> VideoProbe:
+    """Read codec, size, frame count and rate from the container header."""
+    try:
+        with av.open(str(path)) as container:
+            vs = container.streams.video[0]
+            ctx = vs.codec_context
+            fps = float(vs.average_rate) if vs.average_rate else None
+            return VideoProbe(
+                codec=ctx.name,
+                width=ctx.width,
+                height=ctx.height,
+                frames=vs.frames or None,
+                fps=fps,
+                pix_fmt=ctx.pix_fmt,
+            )
+    except (av.error.FFmpegError, IndexError, OSError) as exc:
+        raise DecodeError(
+            f"cannot open video ({exc}); the file is missing, truncated or not a video",
+            episode=episode,
+            stream=stream,
+            file=path,
+        ) from exc
+
+
+def iter_decoded(
+    path: Path,
+    *,
+    stream: str | None = None,
+    episode: str | None = None,
+    fmt: str = "rgb24",
+    threads: bool = True,
+) -> Iterator[DecodedFrame]:
+    """Yield every frame of the first video stream of ``path`` in presentation order.
+
+    Keyframes are read from the decoded frames' own flags (``frame.key_frame``), never
+    inferred from a nominal GOP: encoders insert scene-cut keyframes.
+
+    Raises:
+        DecodeError: The file cannot be opened, or a packet fails to decode (corrupt or
+            truncated data). The error names the frame index reached.
+    """
+    index = 0
+    try:
+        with av.open(str(path)) as container:
+            vs = container.streams.video[0]
+            if threads:
+                vs.thread_type = "AUTO"
+            tb = vs.time_base
+            for frame in container.decode(vs):
+                pts_s = float(frame.pts * tb) if frame.pts is not None and tb else None
+                yield DecodedFrame(
+                    index=index,
+                    image=frame.to_ndarray(format=fmt),
+                    keyframe=bool(frame.key_frame),
+                    pts_s=pts_s,
+                )
+                index += 1
+    except (av.error.FFmpegError, IndexError, OSError) as exc:
+        raise DecodeError(
+            f"video decode failed after {index} frames ({exc}); the file is corrupt or truncated",
+            episode=episode,
+            stream=stream,
+            file=path,
+        ) from exc
+
+
+def count_frames(path: Path, *, stream: str | None = None, episode: str | None = None) -> int:
+    """Count frames by demuxing packets (exact, without decoding pixels)."""
+    try:
+        with av.open(str(path)) as container:
+            vs = container.streams.video[0]
+            return sum(1 for p in container.demux(vs) if p.size > 0)
+    except (av.error.FFmpegError, IndexError, OSError) as exc:
+        raise DecodeError(
+            f"cannot demux video ({exc})", episode=episode, stream=stream, file=path
+        ) from exc
