@@ -39,7 +39,7 @@ def _register_optional() -> None:
     """Attach command modules that exist; each registers itself on ``app``."""
     import importlib
 
-    for name in ("ingest", "check", "schema", "phases", "view", "inspect", "train"):
+    for name in ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray"):
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")
         except ModuleNotFoundError as exc:

@@ -12,10 +12,14 @@ from tacdata.errors import TacdataError
 
 
 def synth(
-    out: Annotated[Path, typer.Argument(help="Session root to write (created if absent; episodes are appended).")],
+    out: Annotated[
+        Path, typer.Argument(help="Session root to write (created if absent; episodes are appended).")
+    ],
     task: Annotated[
         list[str],
-        typer.Option("--task", "-t", help="Task preset, repeatable: plug, fruit, chip, bottle, card, or 'all'."),
+        typer.Option(
+            "--task", "-t", help="Task preset, repeatable: plug, fruit, chip, bottle, card, or 'all'."
+        ),
     ] = ["plug"],  # noqa: B006
     episodes: Annotated[int, typer.Option(help="Episodes per task.", min=1)] = 4,
     seed: Annotated[int, typer.Option(help="Seed; the same seed writes the same session.")] = 0,
@@ -23,10 +27,14 @@ def synth(
     tactile_size: Annotated[str, typer.Option(help="Tactile sensor size HxW.")] = "480x640",
     fps: Annotated[int, typer.Option(help="Control and camera rate (Hz).")] = 30,
     tactile_gop: Annotated[int, typer.Option(help="HEVC keyframe interval of the tactile streams.")] = 120,
-    scenecut: Annotated[bool, typer.Option(help="Let x265 add scene-cut keyframes to tactile streams.")] = False,
+    scenecut: Annotated[
+        bool, typer.Option(help="Let x265 add scene-cut keyframes to tactile streams.")
+    ] = False,
     jitter_ms: Annotated[float, typer.Option(help="Camera timestamp jitter (std, ms).")] = 1.5,
     drop_rate: Annotated[float, typer.Option(help="Probability an RGB camera drops a frame.")] = 0.003,
-    second_third_view: Annotated[bool, typer.Option(help="Record the optional second third-person camera.")] = True,
+    second_third_view: Annotated[
+        bool, typer.Option(help="Record the optional second third-person camera.")
+    ] = True,
     operators: Annotated[int, typer.Option(help="Spread episodes over this many operator folders.")] = 1,
     workers: Annotated[int, typer.Option(help="Episodes recorded in parallel.")] = 1,
 ) -> None:
@@ -59,7 +67,9 @@ def synth(
     except TacdataError as exc:
         fail(exc)
     frames = sum(t.frames for t in truths)
-    typer.echo(f"wrote {len(truths)} episodes ({frames} frames) to {out}; ground truth in {out / 'ground_truth.json'}")
+    typer.echo(
+        f"wrote {len(truths)} episodes ({frames} frames) to {out}; truth: {out / 'ground_truth.json'}"
+    )
 
 
 def _size(text: str) -> tuple[int, int]:

@@ -67,7 +67,9 @@ def _load_builtin() -> None:
     from tacdata.sources.folder.reader import FolderEpisode, discover_episodes
 
     def _open_folder(root: Path) -> Iterator[EpisodeReader]:
-        base = root if len(discover_episodes(root)) != 1 or discover_episodes(root)[0] != root else root.parent
+        base = (
+            root if len(discover_episodes(root)) != 1 or discover_episodes(root)[0] != root else root.parent
+        )
         for ep in discover_episodes(root):
             yield FolderEpisode(ep, root=base)
 

@@ -26,7 +26,9 @@ class ArmTrajectory:
     image_xy: np.ndarray
 
 
-def make_arm(waypoints_xy: list[tuple[int, tuple[float, float]]], n: int, rng: np.random.Generator) -> ArmTrajectory:
+def make_arm(
+    waypoints_xy: list[tuple[int, tuple[float, float]]], n: int, rng: np.random.Generator
+) -> ArmTrajectory:
     """Smooth arm motion through image-space waypoints given as ``(frame, (x, y))``."""
     frames = np.array([f for f, _ in waypoints_xy], dtype=np.float64)
     xs = np.array([p[0] for _, p in waypoints_xy])
@@ -36,18 +38,22 @@ def make_arm(waypoints_xy: list[tuple[int, tuple[float, float]]], n: int, rng: n
     y = _smooth(np.interp(t, frames, ys))
     home = rng.uniform(-0.3, 0.3, size=7) + np.array([0.0, -0.7, 0.0, 1.6, 0.0, 0.9, 0.0])
     tremor = 0.002 * np.sin(t[:, None] * rng.uniform(0.05, 0.3, size=7) + rng.uniform(0, 6, size=7))
-    joints = home + np.stack(
-        [
-            (x - 0.5) * 1.2,
-            (y - 0.6) * 0.8,
-            (x - 0.5) * 0.3,
-            -(y - 0.6) * 1.1,
-            (x - 0.5) * 0.4,
-            (y - 0.6) * 0.5,
-            np.sin(t / n * np.pi) * 0.6,
-        ],
-        axis=1,
-    ) + tremor
+    joints = (
+        home
+        + np.stack(
+            [
+                (x - 0.5) * 1.2,
+                (y - 0.6) * 0.8,
+                (x - 0.5) * 0.3,
+                -(y - 0.6) * 1.1,
+                (x - 0.5) * 0.4,
+                (y - 0.6) * 0.5,
+                np.sin(t / n * np.pi) * 0.6,
+            ],
+            axis=1,
+        )
+        + tremor
+    )
     pos = np.stack([0.35 + 0.4 * y, 0.3 * (x - 0.5), 0.05 + 0.25 * (1 - y)], axis=1)
     yaw = joints[:, 6]
     roll = joints[:, 4] * 0.2

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -221,7 +220,7 @@ def record_episode(
         _write_camera(tmp / f"observation.image.{cam}", render, keep, cam_ns, (h, w), config.fps, settings)
     if episode_dir.exists():
         raise TacdataError(f"refusing to overwrite existing episode {episode_dir}", episode=name)
-    os.replace(tmp, episode_dir)
+    tmp.replace(episode_dir)
     return EpisodeTruth(
         episode=name,
         task=preset.name,
@@ -262,7 +261,7 @@ def _write_camera(
             writer.writerow([j, int(times_ns[i])])
 
 
-def _write_csvs(folder: Path, control_ns: np.ndarray, arm, profile: GripperProfile) -> None:  # noqa: ANN001
+def _write_csvs(folder: Path, control_ns: np.ndarray, arm, profile: GripperProfile) -> None:
     ms = control_ns / 1e6
     width_m = profile.width_mm / 1000.0
     rot = [f"r{i}" for i in range(1, 7)]
@@ -294,11 +293,15 @@ def _lead(v: np.ndarray) -> np.ndarray:
     return np.concatenate([v[1:], v[-1:]])
 
 
-def _scene_renderer(camera: SceneCamera, xy: np.ndarray, width_mm: np.ndarray, held: list[int | None]) -> Callable[[int], np.ndarray]:
+def _scene_renderer(
+    camera: SceneCamera, xy: np.ndarray, width_mm: np.ndarray, held: list[int | None]
+) -> Callable[[int], np.ndarray]:
     return lambda i: camera.render((float(xy[i, 0]), float(xy[i, 1])), float(width_mm[i]), held[i], i)
 
 
-def _tactile_renderer(sensor: TactileSensor, contact: np.ndarray, shear: np.ndarray) -> Callable[[int], np.ndarray]:
+def _tactile_renderer(
+    sensor: TactileSensor, contact: np.ndarray, shear: np.ndarray
+) -> Callable[[int], np.ndarray]:
     return lambda i: sensor.render(float(contact[i]), (float(shear[i, 0]), float(shear[i, 1])), i)
 
 
@@ -322,7 +325,9 @@ def _shear(profile: GripperProfile, peak_px: float, n: int, rng: np.random.Gener
     return shear
 
 
-def _waypoints(profile: GripperProfile, objects: int, n: int, rng: np.random.Generator) -> list[tuple[int, tuple[float, float]]]:
+def _waypoints(
+    profile: GripperProfile, objects: int, n: int, rng: np.random.Generator
+) -> list[tuple[int, tuple[float, float]]]:
     start = (0.85, 0.3)
     points: list[tuple[int, tuple[float, float]]] = [(0, start)]
     for k, (s, e) in enumerate(profile.holds):
@@ -352,9 +357,9 @@ def _next_episode_number(folder: Path) -> int:
 def _merge_ground_truth(path: Path, truths: Sequence[EpisodeTruth], config: SynthConfig) -> None:
     data = json.loads(path.read_text()) if path.exists() else {"episodes": {}}
     data["generator"] = "tacdata.synth"
-    data.setdefault("configs", []).append({k: v for k, v in asdict(config).items()})
+    data.setdefault("configs", []).append(dict(asdict(config).items()))
     for t in truths:
         data["episodes"][t.episode] = asdict(t)
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
+    tmp.replace(path)

@@ -19,9 +19,7 @@ class SceneCamera:
         rng: Random generator (colours, layout, noise).
     """
 
-    def __init__(
-        self, height: int, width: int, *, view: str, objects: int, rng: np.random.Generator
-    ) -> None:
+    def __init__(self, height: int, width: int, *, view: str, objects: int, rng: np.random.Generator) -> None:
         self.h, self.w, self.view = height, width, view
         yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
         wood = 0.5 + 0.5 * np.sin(xx / width * 40 + 3 * np.sin(yy / height * 6))
@@ -45,7 +43,9 @@ class SceneCamera:
                 ox, oy = self._spots[k]
                 dist = np.hypot(ox - eef_xy[0], oy - eef_xy[1])
                 r = int(min(h, w) * (0.05 + 0.25 * max(0.0, 1 - dist * 2)))
-                cv2.circle(img, (int(w * (0.5 + ox - eef_xy[0])), int(h * (0.5 + oy - eef_xy[1]))), r, color, -1)
+                cv2.circle(
+                    img, (int(w * (0.5 + ox - eef_xy[0])), int(h * (0.5 + oy - eef_xy[1]))), r, color, -1
+                )
             if held is not None:
                 cv2.circle(img, (w // 2, int(h * 0.62)), int(min(h, w) * 0.22), self._colors[held], -1)
             gap = int(w * (0.08 + 0.35 * width_mm / 100))

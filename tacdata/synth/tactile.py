@@ -41,8 +41,7 @@ class TactileSensor:
         self._weight /= max(float(self._weight.max()), 1e-6)
         sigma = rng.uniform(1.2, 2.2)
         self._noise = [
-            rng.normal(0.0, sigma, size=(height, width, 3)).astype(np.float32)
-            for _ in range(_NOISE_BANK)
+            rng.normal(0.0, sigma, size=(height, width, 3)).astype(np.float32) for _ in range(_NOISE_BANK)
         ]
         self._slip = np.zeros(2, dtype=np.float32)
 
@@ -101,9 +100,7 @@ def _marker_map(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
     return cv2.GaussianBlur(m, (0, 0), sigmaX=max(0.6, radius / 2))
 
 
-def _imprint_height(
-    h: int, w: int, shape: str, rng: np.random.Generator, mirror: bool
-) -> np.ndarray:
+def _imprint_height(h: int, w: int, shape: str, rng: np.random.Generator, mirror: bool) -> np.ndarray:
     """Height map (0..1) of the object's contact patch."""
     m = np.zeros((h, w), dtype=np.float32)
     cx = w * rng.uniform(0.4, 0.6)

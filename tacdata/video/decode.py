@@ -109,6 +109,4 @@ def count_frames(path: Path, *, stream: str | None = None, episode: str | None =
             vs = container.streams.video[0]
             return sum(1 for p in container.demux(vs) if p.size > 0)
     except (av.error.FFmpegError, IndexError, OSError) as exc:
-        raise DecodeError(
-            f"cannot demux video ({exc})", episode=episode, stream=stream, file=path
-        ) from exc
+        raise DecodeError(f"cannot demux video ({exc})", episode=episode, stream=stream, file=path) from exc

@@ -76,15 +76,11 @@ class VideoEncoder:
     Use as a context manager; the file is complete only after :meth:`close`.
     """
 
-    def __init__(
-        self, path: Path, *, width: int, height: int, fps: int, settings: VideoSettings
-    ) -> None:
+    def __init__(self, path: Path, *, width: int, height: int, fps: int, settings: VideoSettings) -> None:
         self.path = Path(path)
         self.frames = 0
         self._container = av.open(str(self.path), mode="w")
-        stream = self._container.add_stream(
-            settings.codec, rate=fps, options=settings.encoder_options()
-        )
+        stream = self._container.add_stream(settings.codec, rate=fps, options=settings.encoder_options())
         stream.width = width
         stream.height = height
         stream.pix_fmt = settings.pix_fmt

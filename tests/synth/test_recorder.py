@@ -13,8 +13,7 @@ import pytest
 from tacdata.synth import PRESETS, SynthConfig, record_session
 from tacdata.synth.gripper import make_profile
 from tacdata.synth.recorder import RGB_CAMERAS, TACTILE_CAMERAS
-
-from ..conftest import SMALL
+from tests.conftest import SMALL
 
 
 def _truth(root: Path) -> dict:
@@ -38,7 +37,7 @@ def test_layout_is_the_flexiv_layout(raw_session: Path) -> None:
         joints = pl.read_csv(ep / "observation.state.joint_position" / "data.csv")
         assert joints.columns == ["timestamp_ms", *[f"j{i}" for i in range(1, 8)], "gripper"]
         assert joints.height == t["frames"]
-        assert 0.0 < joints["gripper"].min() and joints["gripper"].max() < 0.1  # metres
+        assert joints["gripper"].min() > 0.0 and joints["gripper"].max() < 0.1  # metres
         eef = pl.read_csv(ep / "observation.state.eef_pose" / "data.csv")
         assert eef.columns == ["timestamp_ms", "x", "y", "z", "r1", "r2", "r3", "r4", "r5", "r6", "gripper"]
         act = pl.read_csv(ep / "actions.eef_pose" / "data.csv")
@@ -88,7 +87,7 @@ def test_profiles_have_staircases_partial_reopenings_and_exact_holds() -> None:
                 assert v[s - 2] > 10 and v[e - 1] > 10
             if preset.objects > 1:
                 assert len(p.partial_reopens) == preset.objects - 1
-                for a, b in p.partial_reopens:
+                for _a, b in p.partial_reopens:
                     assert p.command_mm[b] < p.command_mm[0] - 5  # reopened only partway
             for a, b in p.staircase_pauses:
                 assert 6 <= b - a <= 31
@@ -109,7 +108,7 @@ def test_tactile_changes_at_contact_not_in_free_space(raw_session: Path) -> None
         ok = np.array([i not in keys and i - 1 not in keys for i in range(1, len(frames))])
         onset = t["contact_onsets"][0]
         near = d[max(0, onset - 3) : onset + 4][ok[max(0, onset - 3) : onset + 4]].max()
-        free = np.median(d[:onset - 10][ok[:onset - 10]])
+        free = np.median(d[: onset - 10][ok[: onset - 10]])
         assert near > 3 * free, (name, near, free)
 
 

@@ -40,11 +40,7 @@ def discover_episodes(root: Path) -> list[Path]:
         raise SourceError(f"source {root} does not exist", file=root)
     if _is_episode(root):
         return [root]
-    found = [
-        p
-        for p in root.rglob("*")
-        if p.is_dir() and not p.name.endswith(".partial") and _is_episode(p)
-    ]
+    found = [p for p in root.rglob("*") if p.is_dir() and not p.name.endswith(".partial") and _is_episode(p)]
     return sorted(found)
 
 
@@ -109,7 +105,11 @@ class FolderEpisode:
             return self._streams[name]
         except KeyError:
             have = ", ".join(sorted(self._streams)) or "none"
-            folder = (IMAGE_PREFIX + name) if not name.startswith("observation.") and not name.startswith("actions.") else name
+            folder = (
+                (IMAGE_PREFIX + name)
+                if not name.startswith("observation.") and not name.startswith("actions.")
+                else name
+            )
             raise SourceError(
                 f"missing stream {name!r} (expected folder {folder}/); streams present: {have}",
                 episode=self.episode_id,
@@ -126,7 +126,13 @@ class FolderEpisode:
             )
         p = probe(info.path, stream=name, episode=self.episode_id)
         return StreamInfo(
-            name=name, kind=info.kind, path=info.path, frames=p.frames, codec=p.codec, width=p.width, height=p.height
+            name=name,
+            kind=info.kind,
+            path=info.path,
+            frames=p.frames,
+            codec=p.codec,
+            width=p.width,
+            height=p.height,
         )
 
     # -- metadata --------------------------------------------------------------------------
@@ -238,7 +244,7 @@ def _read_csv(path: Path, *, episode: str, stream: str) -> pl.DataFrame:
     except Exception as exc:  # polars raises NoDataError etc. outside its hierarchy in some versions
         raise SourceError(f"cannot read CSV ({exc})", episode=episode, stream=stream, file=path) from exc
     if df.height == 0:
-        raise SourceError("CSV has a header but no rows (zero-length episode?)", episode=episode, stream=stream, file=path)
+        raise SourceError(
+            "CSV has a header but no rows (zero-length episode?)", episode=episode, stream=stream, file=path
+        )
     return df
-
-
