@@ -1,0 +1,334 @@
+"""The rig schema's shape, declared once: validation and the JSON Schema export both use it.
+
+A :class:`Field` describes one YAML key (type, default, allowed values, documentation);
+a *section* is a mapping of key to field. :func:`check` walks a parsed YAML document
+against a section and fills defaults, naming the exact key path of anything wrong;
+:func:`json_schema` turns the same declaration into a JSON Schema for editors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tacdata.errors import SchemaError
+
+__all__ = ["RIG", "Field", "check", "json_schema"]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a schema section.
+
+    Attributes:
+        type: ``str``, ``int``, ``float``, ``bool``, ``enum``, ``obj`` (a sub-section),
+            ``map`` (user-named keys, each a ``item``), ``list`` (of ``item``), ``scalars``
+            (a mapping of names to strings or numbers).
+        required: The key must be present.
+        default: Value filled in when the key is absent.
+        choices: Allowed values of an ``enum``.
+        sub: The sub-section of an ``obj``.
+        item: Element field of a ``map`` or ``list``.
+        shorthand: For an ``obj`` element: a bare string stands for ``{shorthand: string}``.
+        minimum: Smallest allowed number.
+        nullable: ``null`` is allowed (and is the default when not required).
+        doc: What the key means (goes into the JSON Schema description).
+    """
+
+    type: str
+    required: bool = False
+    default: Any = None
+    choices: tuple[str, ...] = ()
+    sub: Mapping[str, Field] | None = None
+    item: Field | None = None
+    shorthand: str | None = None
+    minimum: float | None = None
+    nullable: bool = False
+    doc: str = ""
+
+
+def _section(**fields: Field) -> dict[str, Field]:
+    return dict(fields)
+
+
+_COLUMN = _section(
+    column=Field("str", required=True, doc="Column name in the source table."),
+    stream=Field("str", doc="Stream of the column (defaults to the feature's stream)."),
+    name=Field("str", doc="Name of the value in the feature (defaults to the column name)."),
+    unit=Field("str", doc="Unit after scaling (m, rad, normalized, ...)."),
+    scale=Field("float", default=1.0, doc="Stored value = source value * scale + offset."),
+    offset=Field("float", default=0.0, doc="Added after scaling."),
+)
+
+_FEATURE = _section(
+    stream=Field("str", doc="Default stream of the columns."),
+    columns=Field(
+        "list",
+        item=Field("obj", sub=_COLUMN, shorthand="column"),
+        doc="Columns of the feature, in order; a bare string is a column of `stream`.",
+    ),
+    shift=Field(
+        "obj",
+        sub=_section(
+            of=Field("str", required=True, doc="Feature whose values are shifted."),
+            steps=Field("int", default=1, minimum=0, doc="value[t] = of[t + steps]; tail padded."),
+        ),
+        doc="Derive the feature from another by a time shift (upstream's action = next state).",
+    ),
+    dtype=Field("enum", default="float32", choices=("float32", "float64"), doc="Stored dtype."),
+)
+
+_STREAM = _section(
+    kind=Field("enum", required=True, choices=("camera", "tactile", "table"), doc="What it carries."),
+    key=Field("str", required=True, doc="Folder name (folder layout) or topic (MCAP, bags)."),
+    field=Field("str", doc="Message field to read (MCAP/bags), e.g. `position` of a JointState."),
+    time_source=Field(
+        "enum",
+        default="log",
+        choices=("header", "log", "publish"),
+        doc="Timestamps: message header stamp, log (record) time, or publish time.",
+    ),
+    optional=Field("bool", default=False, doc="Episodes may lack this stream."),
+    units=Field("scalars", default={}, doc="Unit of each column of a table, by column name."),
+)
+
+_VIEW = _section(
+    stream=Field("str", required=True, doc="Camera or tactile stream shown in this view."),
+    kind=Field("enum", required=True, choices=("visual", "tactile"), doc="Visual or tactile view."),
+    fit=Field("enum", choices=("crop", "stretch"), doc="Default: crop for visual, stretch for tactile."),
+)
+
+RIG: dict[str, Field] = _section(
+    name=Field("str", required=True, doc="Schema name."),
+    description=Field("str", default="", doc="Free text."),
+    robot_type=Field("str", required=True, doc="LeRobot `robot_type`."),
+    fps=Field("int", required=True, minimum=1, doc="Control rate in Hz (the dataset fps)."),
+    source=Field(
+        "obj",
+        default={},
+        sub=_section(
+            layout=Field("enum", default="folder", choices=("folder", "mcap", "rosbag"), doc="Layout."),
+            episode_marker=Field("str", doc="MCAP/bags: topic whose messages mark episode boundaries."),
+            options=Field("scalars", default={}, doc="Reader options passed verbatim."),
+        ),
+        doc="How raw recordings are laid out.",
+    ),
+    task=Field(
+        "obj",
+        default={},
+        sub=_section(
+            metadata_key=Field("str", doc="Metadata key holding the task text."),
+            fixed=Field("str", doc="A fixed task text for every episode."),
+            default=Field("str", doc="Task text when the metadata key is absent."),
+        ),
+        doc="Where each episode's task (language instruction) comes from.",
+    ),
+    clock=Field(
+        "obj",
+        default={},
+        sub=_section(
+            stream=Field("str", doc="Numeric stream whose rows are the control ticks."),
+            rate=Field("float", minimum=0.001, doc="Fixed-rate grid in Hz instead of a stream."),
+        ),
+        doc="The control clock every stream is aligned to.",
+    ),
+    alignment=Field(
+        "obj",
+        default={},
+        sub=_section(
+            tolerance_s=Field("float", minimum=0.0, doc="Max frame-to-tick offset; null: half a period."),
+            max_hold=Field("int", default=3, minimum=0, doc="Ticks a gap may be filled by holding."),
+            index_fallback=Field("bool", default=True, doc="Align streams without timestamps by index."),
+        ),
+        doc="Alignment policy of camera frames onto control ticks.",
+    ),
+    streams=Field("map", required=True, item=Field("obj", sub=_STREAM), doc="Streams by name."),
+    features=Field("map", required=True, item=Field("obj", sub=_FEATURE), doc="LeRobot numeric features."),
+    gripper=Field(
+        "obj",
+        sub=_section(
+            stream=Field("str", required=True, doc="Stream of the measured gripper width."),
+            column=Field("str", required=True, doc="Column of the width."),
+            unit=Field("enum", default="m", choices=("m", "mm", "cm", "normalized"), doc="Unit."),
+            scale=Field("float", doc="Metres per source unit (required for `normalized`)."),
+        ),
+        doc="Measured gripper width (phase segmentation).",
+    ),
+    views=Field("map", required=True, item=Field("obj", sub=_VIEW), doc="Camera views by name."),
+    canvas=Field(
+        "obj",
+        required=True,
+        sub=_section(
+            feature=Field("str", default="observation.images.canvas", doc="Canvas video feature key."),
+            view_size=Field("int", default=256, minimum=16, doc="Side of each visual tile (px)."),
+            tactile_size=Field("int", default=128, minimum=8, doc="Side of each tactile tile (px)."),
+            visual=Field("list", required=True, item=Field("str"), doc="Visual views, left to right."),
+            tactile=Field("list", required=True, item=Field("str"), doc="Tactile views, top to bottom."),
+        ),
+        doc="The shared visuo-tactile canvas.",
+    ),
+)
+
+
+def check(data: Any, section: Mapping[str, Field] = RIG, *, path: str = "", file: Path | None = None) -> Any:
+    """Validate ``data`` against ``section`` and return it with defaults filled in.
+
+    Raises:
+        SchemaError: Naming the key path, what was expected and what was found.
+    """
+    return _check_obj(data, section, path, file)
+
+
+def _fail(path: str, expected: str, found: Any, file: Path | None) -> SchemaError:
+    where = path or "<top level>"
+    return SchemaError(f"{where}: expected {expected}, found {_show(found)}", file=file)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return f"a mapping with keys {sorted(map(str, value))}"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    return f"{type(value).__name__} {value!r}" if value is not None else "null"
+
+
+def _check_obj(data: Any, section: Mapping[str, Field], path: str, file: Path | None) -> dict[str, Any]:
+    if not isinstance(data, Mapping):
+        raise _fail(path, "a mapping", data, file)
+    unknown = [str(k) for k in data if k not in section]
+    if unknown:
+        where = f"{path}." if path else ""
+        raise SchemaError(
+            f"{where}{unknown[0]}: unknown key; expected one of {', '.join(section)}", file=file
+        )
+    out: dict[str, Any] = {}
+    for key, spec in section.items():
+        sub = f"{path}.{key}" if path else key
+        if key not in data:
+            if spec.required:
+                raise SchemaError(f"{sub}: required key is missing ({spec.doc})", file=file)
+            out[key] = _default(spec, sub, file)
+            continue
+        out[key] = _check_value(data[key], spec, sub, file)
+    return out
+
+
+def _default(spec: Field, path: str, file: Path | None) -> Any:
+    if spec.type == "obj" and spec.default is not None and spec.sub is not None:
+        return _check_obj(spec.default, spec.sub, path, file)
+    if isinstance(spec.default, dict | list):
+        return type(spec.default)(spec.default)
+    return spec.default
+
+
+def _check_value(value: Any, spec: Field, path: str, file: Path | None) -> Any:
+    if value is None:
+        if spec.required and not spec.nullable:
+            raise _fail(path, f"a {spec.type} value", value, file)
+        return _default(spec, path, file) if spec.type in ("obj", "scalars") else None
+    kind = spec.type
+    if kind == "str":
+        if not isinstance(value, str) or not value:
+            raise _fail(path, "a non-empty string", value, file)
+        return value
+    if kind in ("int", "float"):
+        ok = isinstance(value, int) if kind == "int" else isinstance(value, int | float)
+        if isinstance(value, bool) or not ok:
+            raise _fail(path, "an integer" if kind == "int" else "a number", value, file)
+        if spec.minimum is not None and value < spec.minimum:
+            raise _fail(path, f"a number >= {spec.minimum:g}", value, file)
+        return int(value) if kind == "int" else float(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise _fail(path, "true or false", value, file)
+        return value
+    if kind == "enum":
+        if value not in spec.choices:
+            raise _fail(path, f"one of {', '.join(spec.choices)}", value, file)
+        return value
+    if kind == "obj":
+        if spec.shorthand is not None and isinstance(value, str):
+            value = {spec.shorthand: value}
+        if spec.sub is None:
+            raise _fail(path, "a mapping", value, file)
+        return _check_obj(value, spec.sub, path, file)
+    if kind == "map":
+        if not isinstance(value, Mapping) or not value:
+            raise _fail(path, "a non-empty mapping of names", value, file)
+        if spec.item is None:
+            raise _fail(path, "a mapping", value, file)
+        return {str(k): _check_value(v, spec.item, f"{path}.{k}", file) for k, v in value.items()}
+    if kind == "list":
+        if not isinstance(value, list):
+            raise _fail(path, "a list", value, file)
+        if spec.item is None:
+            raise _fail(path, "a list", value, file)
+        return [_check_value(v, spec.item, f"{path}[{i}]", file) for i, v in enumerate(value)]
+    if kind == "scalars":
+        if not isinstance(value, Mapping):
+            raise _fail(path, "a mapping of names to values", value, file)
+        for k, v in value.items():
+            if not isinstance(v, str | int | float) or isinstance(v, bool):
+                raise _fail(f"{path}.{k}", "a string or number", v, file)
+        return {str(k): v for k, v in value.items()}
+    raise _fail(path, f"a value of internal type {kind}", value, file)
+
+
+def json_schema() -> dict[str, Any]:
+    """The rig schema as a JSON Schema (draft 2020-12) for editors and CI validators."""
+    doc = _json_obj(RIG)
+    doc["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    doc["$id"] = "https://tacdata.dev/schemas/rig.schema.json"
+    doc["title"] = "tacdata rig schema"
+    doc["description"] = "A declarative description of a teleop rig for `tacdata ingest`."
+    return doc
+
+
+def _json_obj(section: Mapping[str, Field]) -> dict[str, Any]:
+    return {
+        "type": "object",
+        "additionalProperties": False,
+        "required": [k for k, f in section.items() if f.required],
+        "properties": {k: _json_field(f) for k, f in section.items()},
+    }
+
+
+def _json_field(spec: Field) -> dict[str, Any]:
+    out: dict[str, Any]
+    if spec.type == "str":
+        out = {"type": "string", "minLength": 1}
+    elif spec.type in ("int", "float"):
+        out = {"type": "integer" if spec.type == "int" else "number"}
+        if spec.minimum is not None:
+            out["minimum"] = spec.minimum
+    elif spec.type == "bool":
+        out = {"type": "boolean"}
+    elif spec.type == "enum":
+        out = {"enum": list(spec.choices)}
+    elif spec.type == "obj":
+        out = _json_obj(spec.sub or {})
+        if spec.shorthand is not None:
+            out = {"oneOf": [{"type": "string", "minLength": 1}, out]}
+    elif spec.type == "map":
+        out = {
+            "type": "object",
+            "minProperties": 1,
+            "additionalProperties": _json_field(spec.item or Field("str")),
+        }
+    elif spec.type == "list":
+        out = {"type": "array", "items": _json_field(spec.item or Field("str"))}
+    else:
+        out = {"type": "object", "additionalProperties": {"type": ["string", "number"]}}
+    if not spec.required:
+        out = (
+            {"anyOf": [out, {"type": "null"}]}
+            if "oneOf" not in out
+            else {"oneOf": [*out["oneOf"], {"type": "null"}]}
+        )
+    if spec.doc:
+        out["description"] = spec.doc
+    if spec.default not in (None, {}, []):
+        out["default"] = spec.default
+    return out
