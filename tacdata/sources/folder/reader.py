@@ -221,14 +221,15 @@ class FolderEpisode:
             )
         return to_ns(values.to_numpy(), col)
 
-    def iter_frames(self, name: str) -> Iterator[Frame]:
+    def iter_frames(self, name: str, *, threads: bool = True) -> Iterator[Frame]:
+        """Decode a camera stream; ``threads=False`` keeps the decoder on one core."""
         info = self.stream(name)
         if not info.path.is_file():
             raise SourceError(
                 f"missing {VIDEO_FILE} in camera folder", episode=self.episode_id, stream=name, file=info.path
             )
         times = self.frame_times_ns(name)
-        for f in iter_decoded(info.path, stream=name, episode=self.episode_id):
+        for f in iter_decoded(info.path, stream=name, episode=self.episode_id, threads=threads):
             t = int(times[f.index]) if times is not None and f.index < len(times) else None
             yield Frame(index=f.index, time_ns=t, image=f.image, keyframe=f.keyframe)
 

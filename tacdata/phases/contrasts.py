@@ -1,0 +1,241 @@
+"""Per-episode phase contrasts and their mean and standard error across episodes.
+
+The episode is the unit: every ratio divides a phase mean by the episode's own mean ``c_t``
+(bitrate differs between episodes, so absolute activity is not comparable).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tacdata.phases.episode import EpisodeAnalysis
+from tacdata.phases.segment import PHASES
+
+__all__ = [
+    "EpisodeContrast",
+    "PhaseContrast",
+    "PhaseSummary",
+    "Summary",
+    "TaskSummary",
+    "episode_contrast",
+    "mean_se",
+    "summarise",
+]
+
+PHASE_LABELS: tuple[str, ...] = tuple(p.label for p in PHASES)
+
+
+@dataclass(frozen=True)
+class PhaseContrast:
+    """One phase of one episode, over kept frames.
+
+    Attributes:
+        frames: Kept frames in the phase.
+        ratio: ``mean(c | phase) / mean(c)``; ``None`` when the phase is absent.
+        frame_share: ``|phase| / |kept|`` (0 when absent).
+        change_share: ``sum(c | phase) / sum(c)`` (0 when absent).
+    """
+
+    frames: int
+    ratio: float | None
+    frame_share: float | None
+    change_share: float | None
+
+
+@dataclass(frozen=True)
+class EpisodeContrast:
+    """What the summary needs of one episode (small, picklable, JSON-ready).
+
+    Attributes:
+        episode: Episode identifier.
+        source: Source it came from.
+        task: Task text.
+        frames: Analysed frames ``N``.
+        candidates: Difference frames before keyframe drops.
+        dropped: Candidate frames dropped for keyframe artifacts.
+        kept: Difference frames entering the contrasts.
+        holds: Number of holds.
+        mean_c: Mean ``c_t`` over kept frames (``None`` without kept frames).
+        phases: Contrast of each phase label.
+    """
+
+    episode: str
+    source: str
+    task: str
+    frames: int
+    candidates: int
+    dropped: int
+    kept: int
+    holds: int
+    mean_c: float | None
+    phases: dict[str, PhaseContrast] = field(default_factory=dict)
+
+    @property
+    def analysed(self) -> bool:
+        """Whether the episode enters the contrasts (it has at least one hold)."""
+        return self.holds > 0
+
+    def ratio(self, phase: str) -> float | None:
+        """The phase ratio, ``None`` when absent or undefined."""
+        pc = self.phases.get(phase)
+        return pc.ratio if pc is not None else None
+
+
+def episode_contrast(analysis: EpisodeAnalysis) -> EpisodeContrast:
+    """Phase ratios and shares of one analysed episode."""
+    kept = analysis.kept
+    c = analysis.c_t[kept]
+    total = float(c.sum()) if len(c) else 0.0
+    mean_c = total / len(c) if len(c) else None
+    phases: dict[str, PhaseContrast] = {}
+    if analysis.has_holds:
+        labels = analysis.phase[kept]
+        for p in PHASES:
+            mask = labels == p
+            n = int(mask.sum())
+            share = n / len(c) if len(c) else None
+            if n and mean_c:
+                ratio: float | None = float(c[mask].mean()) / mean_c
+            else:
+                ratio = None
+            change = float(c[mask].sum()) / total if total > 0 else None
+            phases[p.label] = PhaseContrast(frames=n, ratio=ratio, frame_share=share, change_share=change)
+    return EpisodeContrast(
+        episode=analysis.episode,
+        source=analysis.source,
+        task=analysis.task,
+        frames=analysis.frames,
+        candidates=analysis.candidates,
+        dropped=analysis.dropped_frames,
+        kept=analysis.kept_frames,
+        holds=len(analysis.holds),
+        mean_c=mean_c,
+        phases=phases,
+    )
+
+
+def mean_se(values: Sequence[float]) -> tuple[float | None, float | None]:
+    """Mean and standard error ``std(ddof=1) / sqrt(n)``; ``None`` where undefined."""
+    if not values:
+        return None, None
+    arr = np.asarray(values, dtype=np.float64)
+    mean = float(arr.mean())
+    se = float(arr.std(ddof=1) / math.sqrt(len(arr))) if len(arr) > 1 else None
+    return mean, se
+
+
+@dataclass(frozen=True)
+class PhaseSummary:
+    """One phase across episodes."""
+
+    ratio_mean: float | None
+    ratio_se: float | None
+    frame_share_mean: float | None
+    change_share_mean: float | None
+    episodes: int
+
+
+@dataclass(frozen=True)
+class TaskSummary:
+    """The transition ratio of one task across its episodes."""
+
+    episodes: int
+    transition_ratio_mean: float | None
+    transition_ratio_se: float | None
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The content of ``summary.json`` (every key of the contract, ``None`` where undefined)."""
+
+    lag: int
+    episodes: int
+    episodes_without_hold: int
+    frames: int
+    keyframe_dropped_fraction: float | None
+    phases: dict[str, PhaseSummary]
+    transition_gt_sustained_fraction: float | None
+    transition_gt_approach_fraction: float | None
+    per_task: dict[str, TaskSummary]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary in the exact JSON form of ``summary.json``."""
+        return {
+            "lag": self.lag,
+            "episodes": self.episodes,
+            "episodes_without_hold": self.episodes_without_hold,
+            "frames": self.frames,
+            "keyframe_dropped_fraction": self.keyframe_dropped_fraction,
+            "phases": {name: vars(p).copy() for name, p in self.phases.items()},
+            "transition_gt_sustained_fraction": self.transition_gt_sustained_fraction,
+            "transition_gt_approach_fraction": self.transition_gt_approach_fraction,
+            "per_task": {task: vars(t).copy() for task, t in self.per_task.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Summary:
+        """Rebuild a summary from ``summary.json``."""
+        return cls(
+            lag=data["lag"],
+            episodes=data["episodes"],
+            episodes_without_hold=data["episodes_without_hold"],
+            frames=data["frames"],
+            keyframe_dropped_fraction=data["keyframe_dropped_fraction"],
+            phases={k: PhaseSummary(**v) for k, v in data["phases"].items()},
+            transition_gt_sustained_fraction=data["transition_gt_sustained_fraction"],
+            transition_gt_approach_fraction=data["transition_gt_approach_fraction"],
+            per_task={k: TaskSummary(**v) for k, v in data["per_task"].items()},
+        )
+
+
+def summarise(contrasts: Sequence[EpisodeContrast], *, lag: int) -> Summary:
+    """Reduce per-episode contrasts to the summary (episodes without a hold are counted only)."""
+    analysed = [c for c in contrasts if c.analysed]
+    candidates = sum(c.candidates for c in contrasts)
+    dropped = sum(c.dropped for c in contrasts)
+    phases = {}
+    for label in PHASE_LABELS:
+        ratios = [r for c in analysed if (r := c.ratio(label)) is not None]
+        mean, se = mean_se(ratios)
+        frame_shares = [s for c in analysed if (s := c.phases[label].frame_share) is not None]
+        change_shares = [s for c in analysed if (s := c.phases[label].change_share) is not None]
+        phases[label] = PhaseSummary(
+            ratio_mean=mean,
+            ratio_se=se,
+            frame_share_mean=mean_se(frame_shares)[0],
+            change_share_mean=mean_se(change_shares)[0],
+            episodes=len(ratios),
+        )
+    per_task = {}
+    for task in sorted({c.task for c in analysed}):
+        of_task = [c for c in analysed if c.task == task]
+        mean, se = mean_se([r for c in of_task if (r := c.ratio("transition")) is not None])
+        per_task[task] = TaskSummary(
+            episodes=len(of_task), transition_ratio_mean=mean, transition_ratio_se=se
+        )
+    return Summary(
+        lag=lag,
+        episodes=len(analysed),
+        episodes_without_hold=len(contrasts) - len(analysed),
+        frames=sum(c.kept for c in analysed),
+        keyframe_dropped_fraction=dropped / candidates if candidates else None,
+        phases=phases,
+        transition_gt_sustained_fraction=_beats(analysed, "transition", "sustained"),
+        transition_gt_approach_fraction=_beats(analysed, "transition", "approach"),
+        per_task=per_task,
+    )
+
+
+def _beats(contrasts: Sequence[EpisodeContrast], high: str, low: str) -> float | None:
+    """Fraction of episodes, among those with both ratios, whose ``high`` ratio exceeds ``low``."""
+    pairs = [
+        (a, b) for c in contrasts if (a := c.ratio(high)) is not None and (b := c.ratio(low)) is not None
+    ]
+    if not pairs:
+        return None
+    return sum(a > b for a, b in pairs) / len(pairs)

@@ -1,0 +1,203 @@
+"""Analyse one episode: tactile activity, keyframe drops and phases, as a pure function.
+
+:func:`analyse_episode` reads only through the :class:`~tacdata.sources.EpisodeReader`
+interface and returns plain arrays, so it runs the same in-process, in a process pool or as
+a Ray task.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tacdata.errors import SourceError
+from tacdata.phases.activity import combine_views, view_activity
+from tacdata.phases.options import PhaseOptions
+from tacdata.phases.segment import Movement, Phase, segment
+from tacdata.schema import GripperSpec
+from tacdata.sources.base import EpisodeReader, Frame
+
+__all__ = ["EpisodeAnalysis", "analyse_episode", "read_width_mm"]
+
+
+@dataclass(frozen=True)
+class EpisodeAnalysis:
+    """Per-frame results of the Q2 diagnostic for one episode (``N`` analysed frames).
+
+    Attributes:
+        episode: Episode identifier from the reader.
+        source: The source (raw root or dataset) the episode came from.
+        task: Task text (the episode's instruction).
+        fps: Control rate in Hz used for the finger speed.
+        options: The thresholds the analysis ran with.
+        c_t: ``(N,)`` float64 tactile activity (8-bit units); NaN for ``t < lag``.
+        kept: ``(N,)`` bool frames that enter the contrasts (``t >= lag``, no keyframe drop).
+        dropped: ``(N,)`` bool candidate frames dropped for a keyframe in ``[t-lag, t]``.
+        phase: ``(N,)`` int8 :class:`~tacdata.phases.segment.Phase` codes.
+        width_mm: ``(N,)`` measured gripper width in millimetres.
+        filtered_mm: ``(N,)`` median-filtered width in millimetres.
+        holds: Holds as ``(s, e)`` frame ranges, ``e`` exclusive.
+        movements: Every gripper movement found, kept or discarded.
+        keyframes: Keyframe indices of each tactile view within the analysed frames.
+        view_frames: Decoded frames of each tactile view.
+        numeric_frames: Rows of the gripper stream.
+    """
+
+    episode: str
+    source: str
+    task: str
+    fps: float
+    options: PhaseOptions
+    c_t: np.ndarray
+    kept: np.ndarray
+    dropped: np.ndarray
+    phase: np.ndarray
+    width_mm: np.ndarray
+    filtered_mm: np.ndarray
+    holds: tuple[tuple[int, int], ...]
+    movements: tuple[Movement, ...]
+    keyframes: dict[str, list[int]]
+    view_frames: dict[str, int]
+    numeric_frames: int
+
+    @property
+    def frames(self) -> int:
+        """Analysed length ``N`` (shortest view and numeric length)."""
+        return len(self.c_t)
+
+    @property
+    def lag(self) -> int:
+        """Frame lag of ``c_t``."""
+        return self.options.lag
+
+    @property
+    def candidates(self) -> int:
+        """Difference frames before keyframe drops (``t >= lag``)."""
+        return max(0, self.frames - self.lag)
+
+    @property
+    def dropped_frames(self) -> int:
+        """Candidate frames dropped for keyframe artifacts."""
+        return int(self.dropped.sum())
+
+    @property
+    def kept_frames(self) -> int:
+        """Difference frames that enter the contrasts."""
+        return int(self.kept.sum())
+
+    @property
+    def has_holds(self) -> bool:
+        """Whether the episode has at least one hold (otherwise it is excluded)."""
+        return bool(self.holds)
+
+    def phase_labels(self) -> list[str]:
+        """Phase of each frame as its file label (``approach`` ... ``between``, ``none``)."""
+        names = {int(p): p.label for p in Phase}
+        return [names[int(v)] for v in self.phase]
+
+
+def read_width_mm(reader: EpisodeReader, gripper: GripperSpec) -> np.ndarray:
+    """The measured gripper width of an episode in millimetres.
+
+    Raises:
+        SourceError: The gripper stream or column is missing.
+    """
+    table = reader.read_table(gripper.key)
+    if gripper.column not in table.columns:
+        have = ", ".join(table.columns) or "none"
+        raise SourceError(
+            f"gripper column {gripper.column!r} not found (columns: {have}); set the schema's "
+            "`gripper.column`",
+            episode=reader.episode_id,
+            stream=gripper.key,
+            file=table.path,
+        )
+    return np.asarray(table.columns[gripper.column], dtype=np.float64) * gripper.scale_to_mm
+
+
+def analyse_episode(
+    reader: EpisodeReader,
+    *,
+    options: PhaseOptions,
+    gripper: GripperSpec,
+    tactile_streams: Sequence[str],
+    fps: float | None = None,
+    task: str | None = None,
+    source: str = "",
+    decode_threads: bool = False,
+) -> EpisodeAnalysis:
+    """Run the Q2 diagnostic on one episode, decoding each tactile view once.
+
+    Args:
+        reader: The episode.
+        options: Protocol thresholds.
+        gripper: Where the measured width lives and its scale to millimetres.
+        tactile_streams: Reader names of the tactile views (two on the Flexiv rig).
+        fps: Control rate in Hz; ``None`` reads ``fps`` from the episode metadata.
+        task: Task text; ``None`` reads ``language_instruction`` from the metadata.
+        source: Source label recorded with the result.
+        decode_threads: Let the decoder use several threads (off: one core per episode, the
+            right choice when episodes run in parallel).
+
+    Raises:
+        SourceError: A stream is missing or unreadable, or the control rate is unknown.
+    """
+    episode = reader.episode_id
+    if fps is None or task is None:
+        meta = reader.metadata()
+        fps = fps if fps is not None else _metadata_fps(meta, episode)
+        task = task if task is not None else str(meta.get("language_instruction", ""))
+    width = read_width_mm(reader, gripper)
+    numeric_frames = len(width)
+    views = [
+        view_activity(_frames(reader, s, decode_threads), lag=options.lag, stream=s, episode=episode)
+        for s in tactile_streams
+    ]
+    activity = combine_views(
+        views,
+        numeric_frames=numeric_frames,
+        lag=options.lag,
+        drop_keyframes=options.drop_keyframes,
+        episode=episode,
+    )
+    width = width[: activity.frames]
+    seg = segment(width, fps=fps, options=options)
+    return EpisodeAnalysis(
+        episode=episode,
+        source=source,
+        task=task,
+        fps=float(fps),
+        options=options,
+        c_t=activity.c_t,
+        kept=activity.kept,
+        dropped=activity.dropped,
+        phase=seg.phase,
+        width_mm=width,
+        filtered_mm=seg.filtered_mm,
+        holds=seg.holds,
+        movements=seg.movements,
+        keyframes=activity.keyframes,
+        view_frames=activity.view_frames,
+        numeric_frames=numeric_frames,
+    )
+
+
+def _frames(reader: EpisodeReader, stream: str, threads: bool) -> Iterator[Frame]:
+    """Decode a view, passing the thread choice to readers that accept one."""
+    if "threads" in inspect.signature(reader.iter_frames).parameters:
+        return reader.iter_frames(stream, threads=threads)  # type: ignore[call-arg]
+    return reader.iter_frames(stream)
+
+
+def _metadata_fps(meta: dict[str, object], episode: str) -> float:
+    value = meta.get("fps")
+    if isinstance(value, int | float) and value > 0:
+        return float(value)
+    raise SourceError(
+        "control rate unknown: the episode metadata has no positive `fps`; pass fps= (the schema's `fps`)",
+        episode=episode,
+        stream="metadata",
+    )
