@@ -1,0 +1,96 @@
+"""``tacdata view``: look at episodes of a raw session or a dataset in rerun."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from tacdata.cli.common import EXIT_USAGE, fail, progress_bar
+from tacdata.errors import TacdataError
+
+_VIDEO_CHOICES = ("auto", "stream", "asset", "image")
+
+
+def view(
+    source: Annotated[
+        Path,
+        typer.Argument(help="A raw session (folder, MCAP, bag) or a dataset written by `tacdata ingest`."),
+    ],
+    episode: Annotated[
+        list[int] | None,
+        typer.Option(
+            "--episode",
+            "-e",
+            help="Episode index, repeatable (raw: discovery order; dataset: episode_index). Default: 0.",
+        ),
+    ] = None,
+    save: Annotated[
+        Path | None, typer.Option("--save", help="Write an .rrd file instead of opening a viewer.")
+    ] = None,
+    serve: Annotated[
+        bool, typer.Option("--serve", help="Serve over gRPC and a web viewer (Ctrl-C to stop).")
+    ] = False,
+    video: Annotated[
+        str, typer.Option(help="Video method: auto, stream (packets), asset (MP4) or image (decoded).")
+    ] = "auto",
+    phases: Annotated[
+        bool, typer.Option("--phases/--no-phases", help="Log tactile activity c_t and the phases.")
+    ] = True,
+    grpc_port: Annotated[int, typer.Option(help="gRPC port of the spawned or served viewer.")] = 9876,
+    web_port: Annotated[int, typer.Option(help="Web viewer port (--serve).")] = 9090,
+) -> None:
+    """Show episodes in rerun: cameras, tactile sensors, gripper, joints, c_t and phases on one screen.
+
+    Without --save or --serve a native viewer is spawned. Examples:
+    tacdata view raw --episode 0 --episode 3;  tacdata view dataset --save ep0.rrd
+    """
+    from tacdata.view import VideoMethod
+    from tacdata.view import view as run_view
+
+    if save is not None and serve:
+        raise typer.BadParameter("choose one of --save and --serve")
+    if video not in _VIDEO_CHOICES:
+        raise typer.BadParameter(f"--video must be one of {', '.join(_VIDEO_CHOICES)}, got {video!r}")
+    prefer = None if video == "auto" else VideoMethod(video)
+    episodes = list(episode) if episode else None
+    try:
+        with progress_bar(total=len(episodes or [0]), desc="view", unit="ep") as bar:
+            logs = run_view(
+                source,
+                episodes,
+                save=save,
+                serve=serve,
+                spawn=save is None and not serve,
+                prefer=prefer,
+                phases=phases,
+                grpc_port=grpc_port,
+                web_port=web_port,
+                progress=lambda _: bar.update(1),
+            )
+    except TacdataError as exc:
+        fail(exc, EXIT_USAGE)
+    for log in logs:
+        methods = sorted({v.method.value for v in log.videos})
+        typer.echo(
+            f"{log.episode}: {log.frames} steps, {len(log.videos)} videos ({', '.join(methods) or 'none'}), "
+            f"{len(log.series)} series"
+        )
+        for note in log.notes:
+            typer.echo(f"  {note}")
+    if save is not None:
+        typer.echo(f"wrote {save}; open it with: rerun {save}")
+    elif serve:
+        typer.echo(f"serving: web viewer http://localhost:{web_port}, gRPC port {grpc_port}; Ctrl-C to stop")
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            return
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``tacdata view`` to the command line."""
+    app.command("view")(view)

@@ -1,0 +1,247 @@
+"""Log one raw episode (any :class:`EpisodeReader`) to a rerun recording.
+
+Tables go column-wise onto the control clock; each video keeps its own capture times and
+sits on the control step nearest each frame; the alignment of every stream to the control
+clock is reported in the episode's metadata document.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from tacdata.errors import SourceError
+from tacdata.sources.base import EpisodeReader, StreamInfo, StreamKind, Table
+from tacdata.video.decode import count_frames
+from tacdata.view.document import log_documents, markdown_table
+from tacdata.view.episode import PLOTS, TACTILE, VISUAL, EpisodeLog
+from tacdata.view.series import log_series
+from tacdata.view.timeline import SampleTimes, nearest_ticks
+from tacdata.view.video import VideoLog, VideoMethod, log_images, log_video
+
+__all__ = ["CONTROL_TABLE", "RAW_PLOTS", "RawPlot", "log_raw_episode"]
+
+#: The table whose rows define the control clock (DESIGN.md: measured state at 30 Hz).
+CONTROL_TABLE = "observation.state.joint_position"
+_VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v")
+
+
+@dataclass(frozen=True)
+class RawPlot:
+    """Which table columns go to which plot entity, scaled into display units.
+
+    Attributes:
+        table: Table (stream) name.
+        columns: Columns plotted, one series each.
+        entity: Entity path of the plot.
+        scale: Factor from stored to displayed units.
+        names: Series names in the legend (default: the column names).
+    """
+
+    table: str
+    columns: tuple[str, ...]
+    entity: str
+    scale: float = 1.0
+    names: tuple[str, ...] | None = None
+
+
+_J = tuple(f"j{i}" for i in range(1, 8))
+_R = tuple(f"r{i}" for i in range(1, 7))
+#: The Flexiv + InTac layout: state gripper is a width in metres, the action CSV's
+#: ``gripper.pos`` is normalised 0..1 of a 0.1 m stroke (upstream multiplies by 0.1).
+RAW_PLOTS: tuple[RawPlot, ...] = (
+    RawPlot(CONTROL_TABLE, ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
+    RawPlot("actions.eef_pose", ("gripper.pos",), f"{PLOTS}/gripper/command_mm", 100.0, ("command (mm)",)),
+    RawPlot(CONTROL_TABLE, _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
+    RawPlot("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
+    RawPlot("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
+    RawPlot("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
+    RawPlot("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
+)
+
+
+def log_raw_episode(
+    rec: rr.RecordingStream,
+    reader: EpisodeReader,
+    *,
+    prefer: VideoMethod | None = None,
+    plots: tuple[RawPlot, ...] = RAW_PLOTS,
+) -> EpisodeLog:
+    """Log every stream of ``reader`` on ``rec`` and return what was logged."""
+    meta = reader.metadata()
+    streams = reader.streams()
+    tables = {s.name: reader.read_table(s.name) for s in streams if s.kind is StreamKind.TABLE}
+    control_ns, fps = _control_clock(tables, meta, reader.episode_id)
+    t0 = int(control_ns[0]) if control_ns is not None else 0
+    frames = len(control_ns) if control_ns is not None else 0
+    log = EpisodeLog(episode=reader.episode_id, frames=frames, fps=fps, instruction=_instruction(meta))
+    if control_ns is not None:
+        log.clock = SampleTimes(np.arange(frames, dtype=np.int64), control_ns.astype(np.int64) - t0)
+    for entity in _log_tables(rec, tables, control_ns, t0, fps, plots):
+        log.series.append(entity)
+    rows = []
+    for info in streams:
+        if info.kind is StreamKind.TABLE:
+            continue
+        video, row = _log_stream(rec, reader, info, control_ns, t0, fps, prefer)
+        log.videos.append(video)
+        rows.append(row)
+        if video.samples != video.frames_in_file:
+            log.notes.append(
+                f"{info.name}: {video.frames_in_file} frames in the video but {video.samples} logged "
+                "(timestamps.csv has a different number of rows)"
+            )
+    _log_metadata(rec, reader, log, rows, meta)
+    return log
+
+
+def _instruction(meta: dict) -> str:
+    for key in ("language_instruction", "instruction", "task"):
+        if isinstance(meta.get(key), str):
+            return meta[key]
+    return ""
+
+
+def _control_clock(tables: dict[str, Table], meta: dict, episode: str) -> tuple[np.ndarray | None, float]:
+    """Row times of the control table (or the first timed table) and the control rate."""
+    ordered = sorted(tables.values(), key=lambda t: t.name != CONTROL_TABLE)
+    clock = next((t.time_ns for t in ordered if t.time_ns is not None and len(t.time_ns)), None)
+    fps = meta.get("fps")
+    if not isinstance(fps, int | float) or fps <= 0:
+        if clock is not None and len(clock) > 1:
+            fps = 1e9 / float(np.median(np.diff(clock)))
+        else:
+            fps = 30.0
+    if clock is None and ordered:
+        n = len(ordered[0])
+        clock = SampleTimes.regular(n, fps).time_ns
+    if clock is not None and np.any(np.diff(clock) < 0):
+        raise SourceError(
+            "control table times go backwards; sort the rows by time", episode=episode, stream=CONTROL_TABLE
+        )
+    return clock, float(fps)
+
+
+def _table_times(table: Table, control_ns: np.ndarray | None, t0: int, fps: float) -> SampleTimes:
+    if table.time_ns is None or control_ns is None:
+        return SampleTimes.regular(len(table), fps)
+    ticks = nearest_ticks(control_ns, table.time_ns)
+    return SampleTimes(ticks, table.time_ns.astype(np.int64) - t0)
+
+
+def _log_tables(
+    rec: rr.RecordingStream,
+    tables: dict[str, Table],
+    control_ns: np.ndarray | None,
+    t0: int,
+    fps: float,
+    plots: tuple[RawPlot, ...],
+) -> list[str]:
+    logged: list[str] = []
+    used: dict[str, set[str]] = {name: set() for name in tables}
+    for plot in plots:
+        table = tables.get(plot.table)
+        if table is None or not all(c in table.columns for c in plot.columns):
+            continue
+        values = table.matrix(plot.columns) * plot.scale
+        times = _table_times(table, control_ns, t0, fps)
+        log_series(rec, plot.entity, values, times, names=plot.names or plot.columns)
+        used[plot.table].update(plot.columns)
+        logged.append(plot.entity)
+    for name, table in tables.items():
+        # a ``gripper`` column outside the control table repeats the measured width
+        rest = [c for c in table.columns if c not in used[name] and c != "gripper"]
+        if not rest:
+            continue
+        entity = f"{PLOTS}/other/{name}"
+        log_series(rec, entity, table.matrix(rest), _table_times(table, control_ns, t0, fps), names=rest)
+        logged.append(entity)
+    return logged
+
+
+def _log_stream(
+    rec: rr.RecordingStream,
+    reader: EpisodeReader,
+    info: StreamInfo,
+    control_ns: np.ndarray | None,
+    t0: int,
+    fps: float,
+    prefer: VideoMethod | None,
+) -> tuple[VideoLog, list[str]]:
+    entity = f"{TACTILE if info.kind is StreamKind.TACTILE else VISUAL}/{info.name}"
+    frame_ns = reader.frame_times_ns(info.name)
+    path = Path(info.path)
+    if frame_ns is None:
+        n = info.frames or (
+            count_frames(path, stream=info.name, episode=reader.episode_id) if path.is_file() else 0
+        )
+        times = SampleTimes.regular(n, fps)
+    elif control_ns is None:
+        times = SampleTimes(np.arange(len(frame_ns), dtype=np.int64), frame_ns - int(frame_ns[0]))
+    else:
+        times = SampleTimes(nearest_ticks(control_ns, frame_ns), frame_ns.astype(np.int64) - t0)
+    if path.suffix.lower() in _VIDEO_SUFFIXES and path.is_file():
+        video = log_video(
+            rec, entity, path, times, prefer=prefer, episode=reader.episode_id, stream=info.name
+        )
+    else:  # not a file rerun can read: decode through the reader
+        images = (f.image for f in reader.iter_frames(info.name))
+        n = log_images(rec, entity, images, times)
+        video = VideoLog(entity, VideoMethod.IMAGE, info.codec or "?", n, n)
+    return video, _alignment_row(info.name, video, times, frame_ns, control_ns, t0)
+
+
+def _alignment_row(
+    name: str,
+    video: VideoLog,
+    times: SampleTimes,
+    frame_ns: np.ndarray | None,
+    control_ns: np.ndarray | None,
+    t0: int,
+) -> list[str]:
+    n = video.samples
+    rows = "-" if frame_ns is None else str(len(frame_ns))
+    if frame_ns is None or control_ns is None or n == 0:
+        return [name, video.codec, video.method.value, str(video.frames_in_file), rows, "-", "-", "-"]
+    ticks = times.frame_index[:n]
+    ticks_in = ticks[ticks < len(control_ns)]
+    err_ms = (frame_ns[: len(ticks_in)] - control_ns[ticks_in]) / 1e6
+    missing = len(control_ns) - len(np.unique(ticks_in))
+    return [
+        name,
+        video.codec,
+        video.method.value,
+        str(video.frames_in_file),
+        rows,
+        str(missing),
+        f"{np.median(err_ms):+.2f}",
+        f"{np.abs(err_ms).max():.2f}",
+    ]
+
+
+def _log_metadata(
+    rec: rr.RecordingStream, reader: EpisodeReader, log: EpisodeLog, rows: list[list[str]], meta: dict
+) -> None:
+    root = Path(reader.root)
+    files = []
+    for p in reader.source_files():
+        try:
+            files.append(Path(p).relative_to(root).as_posix())
+        except ValueError:
+            files.append(str(p))
+    header = ["stream", "codec", "logged as", "frames", "timestamps", "steps without frame"]
+    header += ["median offset (ms)", "max offset (ms)"]
+    sections = {
+        "episode": f"- id: `{log.episode}`\n- source: `{root}`\n- control steps: {log.frames} "
+        f"at {log.fps:.2f} Hz ({log.frames / log.fps if log.fps else 0:.2f} s)",
+        "alignment to the control clock": markdown_table(header, rows),
+        "source files": "\n".join(f"- `{f}`" for f in files),
+    }
+    if log.notes:
+        sections["notes"] = "\n".join(f"- {n}" for n in log.notes)
+    log_documents(
+        rec, title=f"episode {log.episode}", instruction=log.instruction, sections=sections, metadata=meta
+    )
