@@ -1,0 +1,365 @@
+"""One episode of a message-based recording, behind :class:`~tacdata.sources.base.EpisodeReader`.
+
+Streams are named by topic. An episode is a whole file/bag or a log-time window of one
+(see :mod:`tacdata.sources.messages.markers`). Each stream's clock is its time source
+(:class:`~tacdata.sources.messages.options.TimeSource`): header stamp by default.
+
+Ordering: table rows are sorted by time when messages arrive out of order (a documented
+recovery, counted in :meth:`MessageEpisode.notes`); video frames must not go back in time,
+since a packet stream cannot be reordered without breaking its decode.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tacdata.errors import DecodeError, SourceError
+from tacdata.sources.base import Frame, StreamInfo, Table
+from tacdata.sources.messages.fields import as_bytes, get, stamp_ns
+from tacdata.sources.messages.images import compressed_to_rgb, raw_to_rgb
+from tacdata.sources.messages.options import SourceOptions, TimeSource
+from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
+from tacdata.sources.messages.tables import TableBuilder
+from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind, stream_kind
+from tacdata.sources.messages.video import REMUXABLE, Packet, PacketDecoder, codec_of, is_keyframe
+
+__all__ = ["MessageEpisode"]
+
+
+class MessageEpisode:
+    """One episode read from a :class:`MessageStore`.
+
+    Args:
+        store: The recording.
+        episode_id: Stable identifier (path of the file without suffix, plus ``/episode_NNNN``
+            when a recording is split at markers).
+        options: Time sources, metadata and task topics.
+        window: ``(start_ns, stop_ns)`` log-time window of the episode, or ``None`` for all.
+        defect: When set, the episode is unusable (e.g. started but never stopped) and every
+            read raises :class:`SourceError` with this text.
+    """
+
+    def __init__(
+        self,
+        store: MessageStore,
+        *,
+        episode_id: str,
+        options: SourceOptions | None = None,
+        window: tuple[int, int] | None = None,
+        defect: str | None = None,
+    ) -> None:
+        self._store = store
+        self._id = episode_id
+        self._options = options or SourceOptions()
+        self._window = window
+        self._defect = defect
+        self._notes: list[str] = []
+
+    @property
+    def episode_id(self) -> str:
+        return self._id
+
+    @property
+    def root(self) -> Path:
+        return self._store.path
+
+    @property
+    def window(self) -> tuple[int, int] | None:
+        """Log-time window ``(start_ns, stop_ns)`` of the episode within its recording."""
+        return self._window
+
+    def __repr__(self) -> str:
+        return f"MessageEpisode({self._store.path}, {self._id!r})"
+
+    def notes(self) -> list[str]:
+        """Recoveries applied while reading this episode (store-level ones included)."""
+        return [*self._store.notes(), *self._notes]
+
+    # -- streams ---------------------------------------------------------------------------
+
+    def _check(self) -> None:
+        if self._defect is not None:
+            raise SourceError(self._defect, episode=self._id, file=self._store.path)
+
+    def streams(self) -> list[StreamInfo]:
+        self._check()
+        out = []
+        for topic, info in self._store.topics().items():
+            kind = message_kind(info.msgtype)
+            skind = stream_kind(topic, kind) if kind is not None else None
+            if skind is None:
+                continue
+            codec = "rawvideo" if kind is MessageKind.IMAGE else None
+            frames = info.count if self._window is None else None
+            out.append(StreamInfo(name=topic, kind=skind, path=self._store.path, frames=frames, codec=codec))
+        return out
+
+    def stream(self, name: str) -> StreamInfo:
+        """Look a stream up by topic; the error lists the topics that are streams."""
+        for info in self.streams():
+            if info.name == name:
+                return info
+        self._topic(name)  # raises the precise error (missing or unsupported type)
+        raise SourceError(f"topic {name!r} is not a stream", episode=self._id, stream=name)
+
+    def _topic(self, name: str) -> tuple[TopicInfo, MessageKind]:
+        self._check()
+        topics = self._store.topics()
+        info = topics.get(name)
+        if info is None:
+            have = ", ".join(sorted(topics)) or "none"
+            raise SourceError(
+                f"missing topic {name!r}; topics present: {have}",
+                episode=self._id,
+                stream=name,
+                file=self._store.path,
+            )
+        kind = message_kind(info.msgtype)
+        if kind is None:
+            raise SourceError(
+                f"topic {name!r} has message type {info.msgtype!r}, which tacdata cannot read as a "
+                f"stream (supported: {SUPPORTED})",
+                episode=self._id,
+                stream=name,
+                file=self._store.path,
+            )
+        return info, kind
+
+    def video_info(self, name: str) -> StreamInfo:
+        """Stream info with codec and frame size, from the first frame (decodes one frame)."""
+        info, kind = self._topic(name)
+        if not kind.is_video:
+            raise SourceError(
+                f"topic {name!r} ({info.msgtype}) is not a video stream",
+                episode=self._id,
+                stream=name,
+                file=self._store.path,
+            )
+        base = self.stream(name)
+        codec = base.codec
+        if kind is MessageKind.COMPRESSED_VIDEO:
+            for _, msg, _ in self._decoded(name):
+                codec = codec_of(str(get(msg, "format", "")))
+                break
+        frame = next(iter(self.iter_frames(name)), None)
+        h, w = frame.image.shape[:2] if frame is not None else (None, None)
+        return StreamInfo(
+            name=name, kind=base.kind, path=base.path, frames=base.frames, codec=codec, width=w, height=h
+        )
+
+    # -- metadata --------------------------------------------------------------------------
+
+    def metadata(self) -> dict[str, Any]:
+        self._check()
+        meta = dict(self._store.metadata())
+        topics = self._store.topics()
+        mtopic = self._options.metadata_topic
+        if mtopic and mtopic in topics and message_kind(topics[mtopic].msgtype) is MessageKind.TEXT:
+            for _raw, msg, _ in self._decoded(mtopic, time_source=TimeSource.LOG):
+                try:
+                    data = json.loads(str(get(msg, "data", "")))
+                except json.JSONDecodeError as exc:
+                    raise SourceError(
+                        f"metadata message is not JSON ({exc})",
+                        episode=self._id,
+                        stream=mtopic,
+                        file=self._store.path,
+                    ) from exc
+                if isinstance(data, dict):
+                    meta.update(data)
+        ttopic = self._options.task_topic
+        if ttopic:
+            info, kind = self._topic(ttopic)
+            if kind is not MessageKind.TEXT:
+                raise SourceError(
+                    f"task topic must be std_msgs/String, found {info.msgtype}",
+                    episode=self._id,
+                    stream=ttopic,
+                    file=self._store.path,
+                )
+            texts = [
+                str(get(msg, "data", "")) for _, msg, _ in self._decoded(ttopic, time_source=TimeSource.LOG)
+            ]
+            if texts:
+                meta["task"] = meta["language_instruction"] = texts[-1]
+        return meta
+
+    # -- reading ---------------------------------------------------------------------------
+
+    def _raw(self, topic: str) -> Iterator[RawMessage]:
+        window = self._window
+        for raw in self._store.messages([topic]):
+            if window is None or window[0] <= raw.log_time_ns < window[1]:
+                yield raw
+
+    def _start_ns(self) -> int:
+        return self._window[0] if self._window is not None else self._store.start_ns()
+
+    def _context(self, topic: str) -> dict[str, Any]:
+        return {"episode": self._id, "stream": topic, "file": self._store.path}
+
+    def _time_s(self, time_ns: int | None) -> float | None:
+        return (time_ns - self._start_ns()) / 1e9 if time_ns is not None else None
+
+    def _decoded(
+        self, topic: str, *, time_source: TimeSource | None = None
+    ) -> Iterator[tuple[RawMessage, Any, int]]:
+        """``(raw, decoded, time_ns)`` for every message of ``topic`` in the episode."""
+        source = time_source or self._options.time_source_of(topic)
+        for raw in self._raw(topic):
+            try:
+                msg = self._store.decode(raw)
+            except DecodeError as exc:
+                raise DecodeError(
+                    exc.message, time_s=self._time_s(raw.log_time_ns), **self._context(topic)
+                ) from exc
+            yield raw, msg, _pick_time(raw, msg, source)
+
+    def read_table(self, name: str) -> Table:
+        info, kind = self._topic(name)
+        if not kind.is_table:
+            raise SourceError(
+                f"topic {name!r} ({info.msgtype}) is not numeric; "
+                + (
+                    "use it as episode_marker or task_topic"
+                    if kind is MessageKind.TEXT
+                    else "it is a video stream"
+                ),
+                **self._context(name),
+            )
+        builder = TableBuilder(kind)
+        for _raw, msg, t in self._decoded(name):
+            try:
+                builder.add(msg, t)
+            except DecodeError as exc:
+                raise DecodeError(exc.message, time_s=self._time_s(t), **self._context(name)) from exc
+        if not len(builder):
+            raise SourceError("topic has no messages in this episode", **self._context(name))
+        table, backwards = builder.build(name, self._store.path)
+        if backwards:
+            self._notes.append(f"{name}: {backwards} rows out of time order, sorted by time")
+        return table
+
+    def frame_times_ns(self, name: str) -> np.ndarray:
+        _info, _kind = self._video(name)
+        source = self._options.time_source_of(name)
+        if source is TimeSource.LOG or (source is TimeSource.PUBLISH):
+            times = [
+                raw.log_time_ns if source is TimeSource.LOG else raw.publish_time_ns
+                for raw in self._raw(name)
+            ]
+        else:
+            times = [t for _, _, t in self._decoded(name)]
+        out = np.asarray(times, dtype=np.int64)
+        back = np.flatnonzero(np.diff(out) < 0)
+        if back.size:
+            self._backwards(name, int(back[0]) + 1, int(out[back[0] + 1]), int(out[back[0]]))
+        return out
+
+    def _video(self, name: str) -> tuple[TopicInfo, MessageKind]:
+        info, kind = self._topic(name)
+        if not kind.is_video:
+            raise SourceError(f"topic {name!r} ({info.msgtype}) is not a video stream", **self._context(name))
+        return info, kind
+
+    def _backwards(self, name: str, index: int, t: int, prev: int) -> None:
+        raise SourceError(
+            f"frame {index} is stamped {(prev - t) / 1e6:.3f} ms before frame {index - 1}: messages out of "
+            "time order (video frames cannot be reordered); check the recorder's clock or choose another "
+            "time_source (header, log, publish)",
+            time_s=self._time_s(t),
+            **self._context(name),
+        )
+
+    def iter_frames(self, name: str) -> Iterator[Frame]:
+        _, kind = self._video(name)
+        if kind is MessageKind.COMPRESSED_VIDEO:
+            yield from self._iter_video_frames(name)
+            return
+        convert = raw_to_rgb if kind is MessageKind.IMAGE else compressed_to_rgb
+        prev: int | None = None
+        for index, (_, msg, t) in enumerate(self._decoded(name)):
+            if prev is not None and t < prev:
+                self._backwards(name, index, t, prev)
+            prev = t
+            try:
+                image = convert(msg)
+            except DecodeError as exc:
+                raise DecodeError(
+                    f"frame {index}: {exc.message}", time_s=self._time_s(t), **self._context(name)
+                ) from exc
+            yield Frame(index=index, time_ns=t, image=image, keyframe=True)
+
+    def _iter_video_frames(self, name: str) -> Iterator[Frame]:
+        times: list[int] = []
+        decoder: PacketDecoder | None = None
+        for _raw, msg, t in self._decoded(name):
+            codec = self._codec(name, msg, t)
+            if decoder is None:
+                decoder = PacketDecoder(
+                    codec,
+                    context=self._context(name),
+                    time_of=lambda i: (times[i] - self._start_ns()) if i < len(times) else None,
+                )
+            elif codec != decoder.codec:
+                raise DecodeError(
+                    f"video format changes from {decoder.codec} to {codec}",
+                    time_s=self._time_s(t),
+                    **self._context(name),
+                )
+            if times and t < times[-1]:
+                self._backwards(name, len(times), t, times[-1])
+            times.append(t)
+            for index, image, key in decoder.decode(as_bytes(get(msg, "data", b""))):
+                yield Frame(index=index, time_ns=times[index], image=image, keyframe=key)
+        if decoder is not None:
+            for index, image, key in decoder.flush():
+                yield Frame(index=index, time_ns=times[index], image=image, keyframe=key)
+
+    def _codec(self, name: str, msg: Any, t: int) -> str:
+        try:
+            return codec_of(str(get(msg, "format", "")))
+        except DecodeError as exc:
+            raise DecodeError(exc.message, time_s=self._time_s(t), **self._context(name)) from exc
+
+    def iter_packets(self, name: str) -> Iterator[Packet]:
+        """Compressed video packets as recorded (for remuxing without re-encoding).
+
+        Raises:
+            SourceError: The topic is not a compressed video stream, or its codec is not H.264/H.265.
+        """
+        info, kind = self._video(name)
+        if kind is not MessageKind.COMPRESSED_VIDEO:
+            raise SourceError(
+                f"topic {name!r} ({info.msgtype}) carries images, not video packets; it must be re-encoded",
+                **self._context(name),
+            )
+        prev: int | None = None
+        for index, (_, msg, t) in enumerate(self._decoded(name)):
+            codec = self._codec(name, msg, t)
+            if codec not in REMUXABLE:
+                raise SourceError(
+                    f"{codec} packets cannot be remuxed (only {', '.join(REMUXABLE)})", **self._context(name)
+                )
+            if prev is not None and t < prev:
+                self._backwards(name, index, t, prev)
+            prev = t
+            data = bytes(as_bytes(get(msg, "data", b"")))
+            yield Packet(index=index, time_ns=t, data=data, keyframe=is_keyframe(data, codec), codec=codec)
+
+    def source_files(self) -> list[Path]:
+        return self._store.files()
+
+
+def _pick_time(raw: RawMessage, msg: Any, source: TimeSource) -> int:
+    if source is TimeSource.LOG:
+        return raw.log_time_ns
+    if source is TimeSource.PUBLISH:
+        return raw.publish_time_ns
+    stamp = stamp_ns(msg)
+    return stamp if stamp is not None else raw.log_time_ns

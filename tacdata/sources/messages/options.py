@@ -1,0 +1,113 @@
+"""Options of message-based sources (MCAP, bags): time source per stream, episode splitting.
+
+The rig schema's ``source`` section maps onto :class:`SourceOptions` through
+:meth:`SourceOptions.from_mapping`; unknown keys are refused with the list of known ones.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from tacdata.errors import SchemaError
+
+__all__ = ["SourceOptions", "TimeSource", "TruncatedPolicy"]
+
+
+class TimeSource(enum.Enum):
+    """Which clock timestamps a message.
+
+    ``header``: the message's own stamp (``header.stamp`` for ROS, ``timestamp`` for Foxglove
+    types), falling back to the log time for messages without one or with a zero stamp.
+    ``log``: when the recorder wrote the message. ``publish``: when it was published (MCAP only;
+    bags store one time, so ``publish`` equals ``log`` there).
+    """
+
+    HEADER = "header"
+    LOG = "log"
+    PUBLISH = "publish"
+
+
+class TruncatedPolicy(enum.Enum):
+    """What to do with an MCAP file cut short (no footer): refuse it, or read what is complete."""
+
+    ERROR = "error"
+    RECOVER = "recover"
+
+
+@dataclass(frozen=True)
+class SourceOptions:
+    """How to read a message-based recording.
+
+    Attributes:
+        time_source: Default clock of every stream.
+        time_sources: Per-topic clock, overriding ``time_source``.
+        episode_marker: Topic that splits one recording into episodes: a ``std_msgs/Bool``
+            (rising edge starts, falling edge stops) or ``std_msgs/String`` (``start``/``stop``).
+            ``None``: each file or bag is one episode.
+        task_topic: ``std_msgs/String`` topic whose last message in an episode is its task
+            (stored as metadata ``task`` and ``language_instruction``).
+        metadata_topic: ``std_msgs/String`` topic holding a JSON object of episode metadata
+            (the synthetic exporters write ``/metadata``); ignored when absent.
+        truncated: Policy for MCAP files without a footer.
+    """
+
+    time_source: TimeSource = TimeSource.HEADER
+    time_sources: Mapping[str, TimeSource] = field(default_factory=dict)
+    episode_marker: str | None = None
+    task_topic: str | None = None
+    metadata_topic: str | None = "/metadata"
+    truncated: TruncatedPolicy = TruncatedPolicy.ERROR
+
+    def time_source_of(self, topic: str) -> TimeSource:
+        """The clock used for ``topic``."""
+        return self.time_sources.get(topic, self.time_source)
+
+    @classmethod
+    def from_mapping(cls, options: Mapping[str, Any] | None) -> SourceOptions:
+        """Build options from a plain mapping (a schema's ``source`` section).
+
+        Raises:
+            SchemaError: Unknown key or a value of the wrong kind; the message names the key.
+        """
+        if options is None:
+            return cls()
+        if isinstance(options, SourceOptions):
+            return options
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise SchemaError(
+                f"unknown source option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}",
+                stream="source",
+            )
+        kwargs: dict[str, Any] = {}
+        for key, value in options.items():
+            if key == "time_source":
+                kwargs[key] = _enum(TimeSource, value, key)
+            elif key == "time_sources":
+                if not isinstance(value, Mapping):
+                    raise SchemaError(f"time_sources must map topics to {_choices(TimeSource)}", stream=key)
+                kwargs[key] = {str(t): _enum(TimeSource, v, f"time_sources[{t}]") for t, v in value.items()}
+            elif key == "truncated":
+                kwargs[key] = _enum(TruncatedPolicy, value, key)
+            else:
+                if value is not None and not isinstance(value, str):
+                    raise SchemaError(f"{key} must be a topic name, found {value!r}", stream=key)
+                kwargs[key] = value
+        return cls(**kwargs)
+
+
+def _enum(kind: type[enum.Enum], value: Any, key: str) -> Any:
+    if isinstance(value, kind):
+        return value
+    try:
+        return kind(str(value).lower())
+    except ValueError:
+        raise SchemaError(f"{key}: expected one of {_choices(kind)}, found {value!r}", stream=key) from None
+
+
+def _choices(kind: type[enum.Enum]) -> str:
+    return ", ".join(str(m.value) for m in kind)

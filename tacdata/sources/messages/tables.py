@@ -1,0 +1,117 @@
+"""Numeric messages to table rows, then to a :class:`~tacdata.sources.base.Table`.
+
+Columns: ``sensor_msgs/JointState`` -> ``position/<joint>``, ``velocity/<joint>``,
+``effort/<joint>`` (by joint name, never by index; velocity and effort only when recorded);
+``std_msgs/Float32/Float64/Int*/UInt*/Bool`` -> ``data``; ``std_msgs/*MultiArray`` ->
+``data[0]``, ``data[1]``, ...
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tacdata.errors import DecodeError
+from tacdata.sources.base import Table
+from tacdata.sources.messages.fields import as_floats, get
+from tacdata.sources.messages.types import MessageKind
+
+__all__ = ["TableBuilder"]
+
+_JOINT_FIELDS = ("position", "velocity", "effort")
+
+
+class TableBuilder:
+    """Collect rows of one numeric topic; every row must have the same columns.
+
+    Args:
+        kind: The topic's message kind (joint state, scalar or array).
+    """
+
+    def __init__(self, kind: MessageKind) -> None:
+        if not kind.is_table:
+            raise DecodeError(f"{kind.value} messages are not numeric table rows")
+        self.kind = kind
+        self._columns: list[str] | None = None
+        self._joints: list[str] | None = None
+        self._fields: list[str] = []
+        self._rows: list[np.ndarray] = []
+        self._times: list[int] = []
+
+    def add(self, msg: Any, time_ns: int) -> None:
+        """Append the row of one decoded message.
+
+        Raises:
+            DecodeError: The message's shape differs from the first one (joint names, array length).
+        """
+        if self.kind is MessageKind.JOINT_STATE:
+            row = self._joint_row(msg)
+        elif self.kind is MessageKind.SCALAR:
+            row = np.array([float(get(msg, "data", 0.0))])
+            self._columns = self._columns or ["data"]
+        else:
+            row = as_floats(get(msg, "data"))
+            if self._columns is None:
+                self._columns = [f"data[{i}]" for i in range(len(row))]
+            elif len(row) != len(self._columns):
+                raise DecodeError(
+                    f"array length changes from {len(self._columns)} to {len(row)} "
+                    f"at row {len(self._rows) + 1}"
+                )
+        self._rows.append(row)
+        self._times.append(int(time_ns))
+
+    def _joint_row(self, msg: Any) -> np.ndarray:
+        names = [str(n) for n in (get(msg, "name") or [])]
+        values = {f: as_floats(get(msg, f)) for f in _JOINT_FIELDS}
+        if self._joints is None:
+            if not names or len(set(names)) != len(names):
+                raise DecodeError(f"joint state has no or duplicate joint names: {names}")
+            self._joints = names
+            self._fields = [f for f in _JOINT_FIELDS if len(values[f]) == len(names)]
+            self._columns = [f"{f}/{n}" for f in self._fields for n in names]
+        if names != self._joints:
+            if sorted(names) != sorted(self._joints):
+                raise DecodeError(
+                    f"joint names change at row {len(self._rows) + 1}: {names} vs {self._joints} "
+                    "(several publishers on one topic? record them on separate topics)"
+                )
+            order = [names.index(n) for n in self._joints]
+        else:
+            order = None
+        parts = []
+        for f in self._fields:
+            v = values[f]
+            if len(v) != len(names):
+                raise DecodeError(
+                    f"joint state {f} has {len(v)} values for {len(names)} joints "
+                    f"at row {len(self._rows) + 1}"
+                )
+            parts.append(v[order] if order is not None else v)
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def build(self, name: str, path: Path) -> tuple[Table, int]:
+        """The table, rows sorted by time (stable), and how many rows were out of order."""
+        columns = self._columns or []
+        if not self._rows:
+            return Table(
+                name=name, path=path, columns={c: np.zeros(0) for c in columns}, time_ns=np.zeros(0, np.int64)
+            ), 0
+        times = np.asarray(self._times, dtype=np.int64)
+        data = np.stack(self._rows)
+        backwards = int(np.count_nonzero(np.diff(times) < 0))
+        if backwards:
+            order = np.argsort(times, kind="stable")
+            times, data = times[order], data[order]
+        table = Table(
+            name=name,
+            path=path,
+            columns={c: np.ascontiguousarray(data[:, i]) for i, c in enumerate(columns)},
+            time_ns=times,
+        )
+        return table, backwards

@@ -1,0 +1,89 @@
+"""Which message types tacdata reads, and what each becomes (video frames or table rows).
+
+Type names differ by ecosystem: ``sensor_msgs/msg/Image`` (ROS 2), ``sensor_msgs/Image`` (ROS 1),
+``foxglove.CompressedVideo`` (protobuf), ``foxglove_msgs/msg/CompressedVideo`` (ROS). They are
+normalised to ``package/Name`` before lookup.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from tacdata.sources.base import StreamKind
+
+__all__ = ["SUPPORTED", "MessageKind", "message_kind", "normalize_type", "stream_kind", "supported_types"]
+
+#: The supported types in one line, for error messages.
+SUPPORTED = (
+    "sensor_msgs/Image, sensor_msgs/CompressedImage, sensor_msgs/JointState, foxglove "
+    "CompressedVideo/RawImage/CompressedImage, std_msgs Float32/Float64/Int*/UInt*/Bool, "
+    "std_msgs *MultiArray, std_msgs/String"
+)
+
+
+class MessageKind(enum.Enum):
+    """What a message type carries, as far as tacdata is concerned."""
+
+    IMAGE = "image"
+    COMPRESSED_IMAGE = "compressed_image"
+    COMPRESSED_VIDEO = "compressed_video"
+    JOINT_STATE = "joint_state"
+    SCALAR = "scalar"
+    ARRAY = "array"
+    TEXT = "text"
+
+    @property
+    def is_video(self) -> bool:
+        """Whether messages of this kind are frames of a video stream."""
+        return self in (MessageKind.IMAGE, MessageKind.COMPRESSED_IMAGE, MessageKind.COMPRESSED_VIDEO)
+
+    @property
+    def is_table(self) -> bool:
+        """Whether messages of this kind are rows of a numeric table."""
+        return self in (MessageKind.JOINT_STATE, MessageKind.SCALAR, MessageKind.ARRAY)
+
+
+_SCALARS = ("Float32", "Float64", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
+_KINDS: dict[str, MessageKind] = {
+    "sensor_msgs/Image": MessageKind.IMAGE,
+    "foxglove/RawImage": MessageKind.IMAGE,
+    "foxglove_msgs/RawImage": MessageKind.IMAGE,
+    "sensor_msgs/CompressedImage": MessageKind.COMPRESSED_IMAGE,
+    "foxglove/CompressedImage": MessageKind.COMPRESSED_IMAGE,
+    "foxglove_msgs/CompressedImage": MessageKind.COMPRESSED_IMAGE,
+    "foxglove/CompressedVideo": MessageKind.COMPRESSED_VIDEO,
+    "foxglove_msgs/CompressedVideo": MessageKind.COMPRESSED_VIDEO,
+    "sensor_msgs/JointState": MessageKind.JOINT_STATE,
+    "std_msgs/Bool": MessageKind.SCALAR,
+    "std_msgs/String": MessageKind.TEXT,
+    **{f"std_msgs/{s}": MessageKind.SCALAR for s in _SCALARS},
+    **{f"std_msgs/{s}MultiArray": MessageKind.ARRAY for s in _SCALARS},
+}
+
+
+def normalize_type(name: str) -> str:
+    """Normalise ``sensor_msgs/msg/Image`` and ``sensor_msgs.msg.Image`` to ``sensor_msgs/Image``."""
+    name = name.strip().replace(".", "/")
+    parts = [p for p in name.split("/") if p]
+    if len(parts) == 3 and parts[1] in ("msg", "srv", "action"):
+        parts = [parts[0], parts[2]]
+    return "/".join(parts)
+
+
+def message_kind(msgtype: str) -> MessageKind | None:
+    """The kind of a message type, or ``None`` when tacdata cannot read it."""
+    return _KINDS.get(normalize_type(msgtype))
+
+
+def stream_kind(topic: str, kind: MessageKind) -> StreamKind | None:
+    """The stream kind of a topic: video topics named ``*tactile*`` are tactile, like folder names."""
+    if kind.is_video:
+        return StreamKind.TACTILE if "tactile" in topic.lower() else StreamKind.CAMERA
+    if kind.is_table:
+        return StreamKind.TABLE
+    return None
+
+
+def supported_types() -> list[str]:
+    """Every message type tacdata reads (normalised names), sorted."""
+    return sorted(_KINDS)
