@@ -134,7 +134,7 @@ def scan_video(
             if segment is not None:
                 _seek(container, vs, segment.start_s)
             rows = _demux_rows(container, vs, segment, tb)
-            codec = vs.codec_context.name
+            codec = vs.codec_context.codec.canonical_name  # "av1", not the decoder "libdav1d"
             width, height = vs.codec_context.width, vs.codec_context.height
             mp4 = "mp4" in (container.format.name or "")
     except (av.error.FFmpegError, IndexError, OSError) as exc:
