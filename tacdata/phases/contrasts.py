@@ -24,6 +24,7 @@ __all__ = [
     "TaskSummary",
     "episode_contrast",
     "mean_se",
+    "median_profile",
     "summarise",
 ]
 
@@ -62,6 +63,7 @@ class EpisodeContrast:
         holds: Number of holds.
         mean_c: Mean ``c_t`` over kept frames (``None`` without kept frames).
         phases: Contrast of each phase label.
+        fps: Control rate in Hz.
     """
 
     episode: str
@@ -74,6 +76,7 @@ class EpisodeContrast:
     holds: int
     mean_c: float | None
     phases: dict[str, PhaseContrast] = field(default_factory=dict)
+    fps: float = 30.0
 
     @property
     def analysed(self) -> bool:
@@ -116,6 +119,7 @@ def episode_contrast(analysis: EpisodeAnalysis) -> EpisodeContrast:
         holds=len(analysis.holds),
         mean_c=mean_c,
         phases=phases,
+        fps=analysis.fps,
     )
 
 
@@ -239,3 +243,29 @@ def _beats(contrasts: Sequence[EpisodeContrast], high: str, low: str) -> float |
     if not pairs:
         return None
     return sum(a > b for a, b in pairs) / len(pairs)
+
+
+def median_profile(contrasts: Sequence[EpisodeContrast]) -> int | None:
+    """Index of the episode whose per-phase ratio profile is closest to the median profile.
+
+    The median profile is the per-phase median ratio over the episodes that have the phase;
+    distance is Euclidean over the phases the median defines. Episodes lacking one of those
+    phases are chosen only when no episode has them all; ties go to the first episode.
+    Returns ``None`` when no episode has a ratio.
+    """
+    analysed = [i for i, c in enumerate(contrasts) if c.analysed]
+    median: dict[str, float] = {}
+    for label in PHASE_LABELS:
+        values = [r for i in analysed if (r := contrasts[i].ratio(label)) is not None]
+        if values:
+            median[label] = float(np.median(values))
+    if not median:
+        return None
+
+    def key(i: int) -> tuple[int, float]:
+        c = contrasts[i]
+        missing = sum(c.ratio(p) is None for p in median)
+        dist = math.sqrt(sum((r - m) ** 2 for p, m in median.items() if (r := c.ratio(p)) is not None))
+        return missing, dist
+
+    return min(analysed, key=key)
