@@ -6,9 +6,10 @@ episodes under it). MCAP and bag readers register themselves the same way as fol
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tacdata.errors import SourceError
 from tacdata.sources.base import EpisodeReader
@@ -24,6 +25,8 @@ class SourceKind:
     probe: Callable[[Path], bool]
     open: Callable[[Path], Iterator[EpisodeReader]]
     priority: int = 0
+    #: Opener taking source options (episode marker, time sources); ``None``: options unsupported.
+    open_options: Callable[[Path, Mapping[str, Any]], Iterator[EpisodeReader]] | None = None
 
 
 _REGISTRY: list[SourceKind] = []
@@ -42,14 +45,21 @@ def source_kinds() -> list[SourceKind]:
     return list(_REGISTRY)
 
 
-def open_episodes(path: Path) -> Iterator[EpisodeReader]:
-    """Yield every episode under ``path`` from the first source kind that claims it."""
+def open_episodes(path: Path, options: Mapping[str, Any] | None = None) -> Iterator[EpisodeReader]:
+    """Yield every episode under ``path`` from the first source kind that claims it.
+
+    ``options`` (a schema's ``source`` options, e.g. ``episode_marker``, ``time_source``) go to
+    kinds that take them (MCAP, bags); folder sources ignore them.
+    """
     path = Path(path)
     if not path.exists():
         raise SourceError(f"source {path} does not exist; check the path", file=path)
     for kind in source_kinds():
         if kind.probe(path):
-            yield from kind.open(path)
+            if options and kind.open_options is not None:
+                yield from kind.open_options(path, options)
+            else:
+                yield from kind.open(path)
             return
     raise SourceError(
         f"no reader recognises {path} (known kinds: {', '.join(k.name for k in _REGISTRY)})", file=path
@@ -74,3 +84,17 @@ def _load_builtin() -> None:
             yield FolderEpisode(ep, root=base)
 
     register_source(SourceKind(name="folder", probe=lambda p: p.is_dir(), open=_open_folder, priority=-10))
+    _register_messages()
+
+
+def _register_messages() -> None:
+    """MCAP files and ROS bags (their heavy imports happen when a file is opened)."""
+    from tacdata.sources.mcap.source import open_mcap, probe_mcap
+    from tacdata.sources.rosbag.source import open_bags, probe_bags
+
+    register_source(
+        SourceKind(name="rosbag", probe=probe_bags, open=open_bags, priority=20, open_options=open_bags)
+    )
+    register_source(
+        SourceKind(name="mcap", probe=probe_mcap, open=open_mcap, priority=10, open_options=open_mcap)
+    )

@@ -276,10 +276,11 @@ class MessageEpisode:
             **self._context(name),
         )
 
-    def iter_frames(self, name: str) -> Iterator[Frame]:
+    def iter_frames(self, name: str, *, threads: bool = True) -> Iterator[Frame]:
+        """Decode a video topic; ``threads=False`` keeps a packet decoder on one core."""
         _, kind = self._video(name)
         if kind is MessageKind.COMPRESSED_VIDEO:
-            yield from self._iter_video_frames(name)
+            yield from self._iter_video_frames(name, threads=threads)
             return
         convert = raw_to_rgb if kind is MessageKind.IMAGE else compressed_to_rgb
         prev: int | None = None
@@ -295,7 +296,7 @@ class MessageEpisode:
                 ) from exc
             yield Frame(index=index, time_ns=t, image=image, keyframe=True)
 
-    def _iter_video_frames(self, name: str) -> Iterator[Frame]:
+    def _iter_video_frames(self, name: str, *, threads: bool) -> Iterator[Frame]:
         times: list[int] = []
         decoder: PacketDecoder | None = None
         for _raw, msg, t in self._decoded(name):
@@ -303,6 +304,7 @@ class MessageEpisode:
             if decoder is None:
                 decoder = PacketDecoder(
                     codec,
+                    threads=threads,
                     context=self._context(name),
                     time_of=lambda i: (times[i] - self._start_ns()) if i < len(times) else None,
                 )

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import cv2
 import numpy as np
 
 from tacdata.errors import DecodeError
@@ -79,6 +78,8 @@ def compressed_to_rgb(msg: Any) -> np.ndarray:
     Raises:
         DecodeError: The payload is not a decodable JPEG/PNG (or is 16-bit depth data).
     """
+    import cv2
+
     fmt = str(get(msg, "format", "")).lower()
     data = np.frombuffer(as_bytes(get(msg, "data", b"")), dtype=np.uint8)
     if "compresseddepth" in fmt:

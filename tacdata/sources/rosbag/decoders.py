@@ -1,0 +1,146 @@
+"""Decoders for bag connections, built from the bag's own message definitions.
+
+Each connection gets a typestore registered from its embedded definition (ROS 1 ``msg`` text,
+ROS 2 ``msg``/``idl``); when the bag has none (or an empty one, as some ROS 1 tools write) the
+standard typestore of the ROS version is used, provided its definition hash matches. Factories
+may decline a connection (mcap's pattern); the first that accepts wins and is cached.
+
+ROS 1 messages longer than their definition by a few bytes (RealSense bags append 4 bytes to
+every ``sensor_msgs/Image``) decode with the padding ignored and the defect recorded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+from tacdata.errors import DecodeError
+
+__all__ = ["MAX_TRAILING_BYTES", "Ros1Decoders", "Ros2Decoders", "ros_type_name"]
+
+#: Trailing bytes after a ROS 1 message that are ignored (and reported) rather than refused.
+MAX_TRAILING_BYTES = 16
+
+#: ROS 1 and ROS 2 definitions of ``foxglove_msgs/CompressedVideo`` (not in rosbags' stores).
+FOXGLOVE_VIDEO_ROS1 = "time timestamp\nstring frame_id\nuint8[] data\nstring format\n"
+FOXGLOVE_VIDEO_ROS2 = "builtin_interfaces/Time timestamp\nstring frame_id\nuint8[] data\nstring format\n"
+FOXGLOVE_VIDEO = "foxglove_msgs/msg/CompressedVideo"
+
+
+def ros_type_name(name: str) -> str:
+    """``pkg/Name`` and ``pkg/msg/Name`` -> ``pkg/msg/Name`` (rosbags' spelling)."""
+    parts = [p for p in name.replace(".", "/").split("/") if p]
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return "/".join(parts)
+
+
+@cache
+def standard_typestore(ros_version: int) -> Any:
+    """rosbags' typestore of ROS 1 Noetic or the latest ROS 2, plus Foxglove's video message."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC if ros_version == 1 else Stores.LATEST)
+    text = FOXGLOVE_VIDEO_ROS1 if ros_version == 1 else FOXGLOVE_VIDEO_ROS2
+    store.register(get_types_from_msg(text, FOXGLOVE_VIDEO))
+    return store
+
+
+def _own_typestore(connection: Any, typename: str) -> Any | None:
+    """A typestore from the connection's embedded definition, or ``None`` when it has none."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    msgdef = connection.msgdef
+    if msgdef.format is MessageDefinitionFormat.NONE or not msgdef.data.strip():
+        return None
+    store = get_typestore(Stores.EMPTY)
+    if msgdef.format is MessageDefinitionFormat.MSG:
+        store.register(get_types_from_msg(msgdef.data, typename))
+    else:
+        sep = "=" * 80 + "\n"
+        for part in msgdef.data.split(sep):
+            if part.strip():
+                text = part.split("\n", 1)[1] if part.startswith("IDL: ") else part
+                store.register(get_types_from_idl(text))
+    return store
+
+
+class Ros1Decoders:
+    """Decoders of ROS 1 connections (one typestore per connection, tolerant of padding)."""
+
+    def __init__(self) -> None:
+        self.trailing: dict[str, int] = {}
+
+    def decoder_for(self, connection: Any) -> Callable[[bytes], Any] | None:
+        """A decoder for a ROS 1 connection, or ``None`` when this is not a ROS 1 connection."""
+        if type(connection.ext).__name__ != "ConnectionExtRosbag1":
+            return None
+        typename = ros_type_name(connection.msgtype)
+        store = _typestore(connection, typename, ros_version=1)
+        msgdef = store.get_msgdef(typename)
+
+        def decode(data: bytes) -> Any:
+            try:
+                message, pos = msgdef.deserialize_ros1(data, 0, msgdef.cls, store)
+            except Exception as exc:  # rosbags raises struct.error, IndexError, UnicodeDecodeError
+                raise DecodeError(f"{connection.msgtype} message does not decode ({exc})") from exc
+            extra = len(data) - pos
+            if extra < 0 or extra > MAX_TRAILING_BYTES:
+                raise DecodeError(
+                    f"{connection.msgtype} message is {len(data)} bytes but its definition reads {pos} "
+                    f"(defect: {extra:+d} bytes); the bag is corrupt or its message definition is wrong"
+                )
+            if extra:
+                self.trailing[connection.topic] = extra
+            return message
+
+        return decode
+
+
+class Ros2Decoders:
+    """Decoders of ROS 2 CDR connections (one typestore per connection)."""
+
+    def decoder_for(self, connection: Any) -> Callable[[bytes], Any] | None:
+        """A decoder for a ROS 2 connection, or ``None`` when this is not a ROS 2 connection."""
+        if type(connection.ext).__name__ != "ConnectionExtRosbag2":
+            return None
+        fmt = connection.ext.serialization_format
+        if fmt != "cdr":
+            raise DecodeError(f"serialization format {fmt!r} is not supported (only cdr)")
+        typename = ros_type_name(connection.msgtype)
+        store = _typestore(connection, typename, ros_version=2)
+
+        def decode(data: bytes) -> Any:
+            try:
+                return store.deserialize_cdr(data, typename)
+            except Exception as exc:  # rosbags raises SerdeError, struct.error, ...
+                raise DecodeError(f"{connection.msgtype} message does not decode ({exc})") from exc
+
+        return decode
+
+
+def _typestore(connection: Any, typename: str, *, ros_version: int) -> Any:
+    try:
+        store = _own_typestore(connection, typename)
+    except Exception as exc:  # rosbags' parsers raise TypesysError and parser errors
+        store = None
+        reason = f"its embedded definition does not parse ({str(exc).splitlines()[0][:120]})"
+    else:
+        reason = "the bag has no message definition for it"
+    if store is not None and typename in store.fielddefs:
+        return store
+    standard = standard_typestore(ros_version)
+    if typename not in standard.fielddefs:
+        raise DecodeError(
+            f"cannot decode {connection.msgtype}: {reason} and it is not a standard ROS {ros_version} type"
+        )
+    if ros_version == 1 and connection.digest:
+        have = standard.generate_msgdef(typename)[1]
+        if have != connection.digest and connection.digest != "*":
+            raise DecodeError(
+                f"cannot decode {connection.msgtype}: {reason} and the standard definition's md5 {have} "
+                f"differs from the bag's {connection.digest}"
+            )
+    return standard

@@ -1,0 +1,218 @@
+"""ROS 1 bags and ROS 2 bags as :class:`~tacdata.sources.messages.store.MessageStore`\\ s.
+
+Read through ``rosbags`` without a ROS installation: a ROS 1 ``.bag`` file, a ROS 2 bag folder
+(``metadata.yaml`` with sqlite3 ``.db3`` or ``.mcap`` storage, split bags included) or a bare
+ROS 2 storage file without ``metadata.yaml``. Bags store one time per message: log time and
+publish time are the same.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Iterator
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from tacdata.errors import DecodeError, SourceError
+from tacdata.sources.messages.store import RawMessage, TopicInfo
+from tacdata.sources.rosbag.decoders import Ros1Decoders, Ros2Decoders
+
+__all__ = ["BagStore", "is_bag"]
+
+ROS1_SUFFIX = ".bag"
+ROS2_SUFFIXES = (".db3", ".mcap")
+
+
+def is_bag(path: Path) -> bool:
+    """A ROS 1 ``.bag`` file, a ROS 2 bag folder, or a bare ROS 2 ``.db3`` file."""
+    path = Path(path)
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file()
+    return path.suffix in (ROS1_SUFFIX, ".db3")
+
+
+class BagStore:
+    """One bag.
+
+    Args:
+        path: ``.bag`` file, ROS 2 bag folder, or ROS 2 storage file (``.db3``/``.mcap``).
+
+    Raises:
+        SourceError: The bag cannot be opened (missing files, bad metadata, unknown storage).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._path = Path(path)
+        self.ros_version = 1 if self._path.suffix == ROS1_SUFFIX else 2
+        self._decoders: dict[int, Callable[[bytes], Any]] = {}
+        self._ros1 = Ros1Decoders()
+        self._factories = [self._ros1, Ros2Decoders()]
+        with self._open() as reader:
+            self._connections = list(reader.connections)
+            self._start = _safe_int(lambda: reader.start_time)
+            self._end = _safe_int(lambda: reader.end_time)
+            self._count = _safe_int(lambda: reader.message_count)
+            self._facts = _facts(reader, self.ros_version)
+
+    def _open(self) -> Any:
+        from rosbags.rosbag1 import Reader as Reader1
+        from rosbags.rosbag2 import Reader as Reader2
+
+        try:
+            reader = Reader1(self._path) if self.ros_version == 1 else Reader2(self._path)
+            reader.open()
+        except FileNotFoundError as exc:
+            raise SourceError(f"bag is incomplete ({exc})", file=self._path) from exc
+        except Exception as exc:  # rosbags raises ReaderError, KeyError, yaml and sqlite errors
+            raise SourceError(
+                f"cannot open ROS {self.ros_version} bag ({type(exc).__name__}: {exc})", file=self._path
+            ) from exc
+        return _Closing(reader)
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    def topics(self) -> dict[str, TopicInfo]:
+        out: dict[str, TopicInfo] = {}
+        for conn in self._connections:
+            prev = out.get(conn.topic)
+            count = max(conn.msgcount, 0) + (prev.count or 0 if prev else 0)
+            encoding = "ros1" if self.ros_version == 1 else conn.ext.serialization_format
+            out[conn.topic] = TopicInfo(
+                topic=conn.topic, msgtype=conn.msgtype, encoding=encoding, count=count
+            )
+        return out
+
+    def start_ns(self) -> int:
+        return self._start if self._count else 0
+
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
+        wanted = set(topics) if topics is not None else None
+        with self._open() as reader:
+            try:
+                yield from self._iter(reader, wanted)
+            except Exception as exc:  # rosbags raises ReaderError, sqlite3 errors on damaged bags
+                if isinstance(exc, SourceError):
+                    raise
+                raise SourceError(f"bag is corrupt ({type(exc).__name__}: {exc})", file=self._path) from exc
+
+    def _iter(self, reader: Any, wanted: set[str] | None) -> Iterator[RawMessage]:
+        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        if not conns:
+            return
+        storages = getattr(getattr(reader, "storage", None), "storages", None)
+        if self.ros_version == 1 or not storages:
+            for conn, t, data in reader.messages(connections=conns):
+                yield RawMessage(conn.topic, _conn_key(conn), t, t, data)
+            return
+        # A ROS 2 bag folder: read each storage file directly, matching its connections to the
+        # metadata.yaml ones by topic and type only. rosbags also compares QoS profiles, which
+        # metadata.yaml and the storage often spell differently, and then yields nothing.
+        key = {(c.topic, c.msgtype): _conn_key(c) for c in conns}
+        per_message = reader.storage.metadata.compression_mode == "message"
+        for storage in storages:
+            mine = [c for c in storage.connections if (c.topic, c.msgtype) in key]
+            if not mine:
+                continue
+            for conn, t, data in storage.messages(mine, None, None):
+                if per_message:
+                    data = _zstd_decompress(data)
+                yield RawMessage(conn.topic, key[(conn.topic, conn.msgtype)], t, t, data)
+
+    def decode(self, message: RawMessage) -> Any:
+        decoder = self._decoders.get(message.channel)
+        if decoder is None:
+            conn = next(c for c in self._connections if _conn_key(c) == message.channel)
+            try:
+                decoder = next(d for f in self._factories if (d := f.decoder_for(conn)) is not None)
+            except DecodeError as exc:
+                raise DecodeError(exc.message, stream=message.topic, file=self._path) from exc
+            self._decoders[message.channel] = decoder
+        try:
+            return decoder(bytes(message.data))
+        except DecodeError as exc:
+            raise DecodeError(exc.message, stream=message.topic, file=self._path) from exc
+
+    def metadata(self) -> dict[str, Any]:
+        return dict(self._facts.get("custom_data") or {})
+
+    def files(self) -> list[Path]:
+        if self._path.is_dir():
+            return sorted(p for p in self._path.iterdir() if p.is_file())
+        return [self._path]
+
+    def notes(self) -> list[str]:
+        return [
+            f"{topic}: {n} trailing bytes after each message ignored (not part of its definition)"
+            for topic, n in sorted(self._ros1.trailing.items())
+        ]
+
+    def describe(self) -> dict[str, Any]:
+        """Format facts for ``tacdata inspect``."""
+        return {k: v for k, v in self._facts.items() if k != "custom_data"} | {
+            "message_count": self._count,
+            "files": [p.name for p in self.files()],
+        }
+
+    @cached_property
+    def duration_ns(self) -> int:
+        """Time between the first and last message in nanoseconds."""
+        return max(0, self._end - self._start) if self._count else 0
+
+
+class _Closing:
+    """Context manager closing a rosbags reader."""
+
+    def __init__(self, reader: Any) -> None:
+        self.reader = reader
+
+    def __enter__(self) -> Any:
+        return self.reader
+
+    def __exit__(self, *exc: object) -> None:
+        self.reader.close()
+
+
+def _conn_key(conn: Any) -> int:
+    return conn.id if isinstance(conn.id, int) else hash(conn.id)
+
+
+def _safe_int(get: Callable[[], int]) -> int:
+    try:
+        value = int(get())
+    except (ValueError, TypeError, AttributeError):
+        return 0
+    return value if 0 <= value < 2**63 - 1 else 0
+
+
+def _facts(reader: Any, ros_version: int) -> dict[str, Any]:
+    facts: dict[str, Any] = {"format": f"rosbag{ros_version}"}
+    if ros_version == 1:
+        chunks = list(getattr(reader, "chunks", {}).values())
+        facts["chunks"] = len(chunks)
+        facts["compression"] = sorted({_compression(c.decompressor) for c in chunks})
+        return facts
+    storage = getattr(reader, "storage", None)
+    meta = getattr(storage, "metadata", None)
+    inner = getattr(storage, "storages", None) or [storage]
+    facts["storage"] = {"Sqlite3Reader": "sqlite3", "McapReader": "mcap"}.get(
+        type(inner[0]).__name__, "unknown"
+    )
+    facts["ros_distro"] = getattr(meta, "ros_distro", None)
+    facts["compression"] = getattr(meta, "compression_format", None)
+    facts["custom_data"] = getattr(meta, "custom", None)
+    return facts
+
+
+def _compression(decompressor: Any) -> str:
+    module = str(getattr(decompressor, "__module__", "") or "") + str(decompressor)
+    return next((name for name in ("bz2", "lz4") if name in module), "none")
+
+
+def _zstd_decompress(data: bytes) -> bytes:
+    try:
+        from compression import zstd  # type: ignore[import-not-found]
+    except ImportError:
+        from backports import zstd  # type: ignore[import-not-found,no-redef]
+    return zstd.decompress(data)
