@@ -1,0 +1,325 @@
+"""Stage one episode: read, align, tile and encode it into a folder, touching no dataset.
+
+:func:`stage_episode` is a pure per-episode task (inputs: a reader, the schema, the options
+and a staging folder; output: a :class:`StagedEpisode` on disk), so the same task runs in
+a process pool (``--workers``) or on Ray. The writer (:mod:`tacdata.ingest.writer`) appends
+staged episodes to the dataset. Frames stream through: at most a few frames per stream are in
+memory, never a whole video.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tacdata.align import StreamAlignment, align_frames
+from tacdata.canvas import compose
+from tacdata.errors import SourceError, TacdataError
+from tacdata.ingest.frames import FrameCursor
+from tacdata.ingest.numeric import read_numeric
+from tacdata.ingest.options import IngestOptions, TactileMode, VideoFeature, VideoKind
+from tacdata.ingest.remux import CONTAINER_SUFFIXES, can_remux, remux
+from tacdata.ingest.stats import VideoStats
+from tacdata.schema import RigSchema, ViewSpec
+from tacdata.sources.base import EpisodeReader, StreamInfo
+from tacdata.video.decode import count_frames
+from tacdata.video.encode import VideoEncoder
+
+__all__ = [
+    "STAGED_FILE",
+    "StagedEpisode",
+    "StagedVideo",
+    "plan_video_features",
+    "resolve_task",
+    "stage_episode",
+]
+
+STAGED_FILE = "staged.pkl"
+
+
+@dataclass(frozen=True)
+class StagedVideo:
+    """One encoded (or remuxed) episode video waiting to be appended."""
+
+    key: str
+    path: Path
+    frames: int
+    mode: str
+    width: int
+    height: int
+    stats: dict[str, np.ndarray] = field(repr=False)
+
+
+@dataclass(frozen=True)
+class StagedEpisode:
+    """Everything the writer needs to append one episode; lives in ``folder``."""
+
+    source_id: str
+    source_root: str
+    source_hash: str
+    files: list[dict[str, Any]]
+    task: str
+    length: int
+    features: dict[str, np.ndarray] = field(repr=False)
+    videos: dict[str, StagedVideo]
+    alignment: dict[str, Any]
+    warnings: list[str]
+    folder: Path
+
+    def save(self) -> None:
+        """Write ``staged.pkl`` last (atomically): a folder without it is incomplete."""
+        tmp = self.folder / (STAGED_FILE + ".tmp")
+        tmp.write_bytes(pickle.dumps(self))
+        tmp.replace(self.folder / STAGED_FILE)
+
+    @staticmethod
+    def load(folder: Path) -> StagedEpisode | None:
+        """A complete staged episode in ``folder``, or ``None``."""
+        path = Path(folder) / STAGED_FILE
+        if not path.is_file():
+            return None
+        try:
+            staged = pickle.loads(path.read_bytes())
+        except (pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            return None
+        if not isinstance(staged, StagedEpisode) or not all(v.path.is_file() for v in staged.videos.values()):
+            return None
+        return staged
+
+
+def plan_video_features(schema: RigSchema, options: IngestOptions) -> list[VideoFeature]:
+    """The dataset's video features: the canvas, then each view when ``view_features`` is on."""
+    features = [
+        VideoFeature(schema.canvas_feature, VideoKind.CANVAS, "canvas", options.canvas_video),
+    ]
+    if options.view_features:
+        for view in [*schema.visual_views, *schema.tactile_views]:
+            kind = VideoKind.TACTILE if view.kind.value == "tactile" else VideoKind.VISUAL
+            mode = options.tactile_mode if kind is VideoKind.TACTILE else TactileMode.ENCODE
+            features.append(VideoFeature(view.feature_key, kind, view.name, options.settings_for(kind), mode))
+    return features
+
+
+def resolve_task(metadata: dict[str, Any], schema: RigSchema, *, episode: str) -> str:
+    """The episode's task text from its metadata (or the schema's fixed text)."""
+    spec = schema.task
+    if spec.fixed is not None:
+        return spec.fixed
+    key = spec.metadata_key or ""
+    value = metadata.get(key)
+    if value is None:
+        if spec.default is not None:
+            return spec.default
+        raise SourceError(
+            f"metadata has no {key!r} (the schema's task.metadata_key); add it or set task.default",
+            episode=episode,
+            stream="metadata",
+        )
+    if not isinstance(value, str) or not value.strip():
+        raise SourceError(f"metadata {key!r} must be a non-empty string, found {value!r}", episode=episode)
+    return value.strip()
+
+
+def stage_episode(
+    reader: EpisodeReader,
+    schema: RigSchema,
+    options: IngestOptions,
+    folder: Path,
+    *,
+    source_hash: str,
+    files: list[dict[str, Any]],
+    on_frames: Callable[[int], None] | None = None,
+) -> StagedEpisode:
+    """Read, align, tile and encode one episode into ``folder`` and return what was staged.
+
+    Raises:
+        TacdataError: Any problem with the episode, with its id attached.
+    """
+    episode = reader.episode_id
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole config at info level
+    try:
+        return _stage(reader, schema, options, Path(folder), source_hash, files, on_frames)
+    except TacdataError as exc:
+        if exc.episode is None:
+            exc.episode = episode
+        raise
+
+
+def _stage(
+    reader: EpisodeReader,
+    schema: RigSchema,
+    options: IngestOptions,
+    folder: Path,
+    source_hash: str,
+    files: list[dict[str, Any]],
+    on_frames: Callable[[int], None] | None,
+) -> StagedEpisode:
+    episode = reader.episode_id
+    folder.mkdir(parents=True, exist_ok=True)
+    task = resolve_task(reader.metadata(), schema, episode=episode)
+    numeric = read_numeric(reader, schema)
+    n = numeric.clock.n
+    features = plan_video_features(schema, options)
+    views = _needed_views(schema, features)
+    infos = {s.name: s for s in reader.streams()}
+    aligned = {v.name: _align(reader, schema, options, v, infos, numeric.clock) for v in views}
+    warnings = [w for a in aligned.values() for w in a.warnings]
+    copy: dict[str, Path] = {}
+    for f in features:
+        if f.kind is not VideoKind.TACTILE or f.mode is not TactileMode.COPY:
+            continue
+        view = schema.views[f.source]
+        path = infos[view.key].path if view.key in infos else None
+        why = "frames do not map 1:1 onto the control clock" if not aligned[view.name].one_to_one else None
+        why = why or (can_remux(path) if path is not None else "the stream has no file")
+        if why is None and path is not None:
+            copy[f.key] = path
+        else:
+            warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
+    layout = schema.canvas_layout
+    canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8)
+    stats = {f.key: VideoStats(n) for f in features}
+    encoders: dict[str, VideoEncoder] = {}
+    cursors = {
+        v.name: FrameCursor(
+            reader.iter_frames(v.key),
+            stream=v.key,
+            episode=episode,
+            expected=aligned[v.name].frames,
+            threaded=options.decode_threads,
+        )
+        for v in views
+    }
+    try:
+        for t in range(n):
+            images = {
+                v.stream: cursors[v.name].get(int(aligned[v.name].source_index[t])).image for v in views
+            }
+            for f in features:
+                image = compose(layout, images, out=canvas_buf) if f.kind is VideoKind.CANVAS else None
+                if image is None:
+                    image = images[schema.views[f.source].stream]
+                stats[f.key].add(t, image)
+                if f.key in copy:
+                    continue
+                enc = encoders.get(f.key)
+                if enc is None:
+                    enc = encoders[f.key] = VideoEncoder(
+                        folder / f"{_safe(f.key)}.mp4",
+                        width=image.shape[1],
+                        height=image.shape[0],
+                        fps=schema.fps,
+                        settings=f.settings,
+                    )
+                enc.write(image)
+            if on_frames is not None and (t + 1) % 30 == 0:
+                on_frames(30)
+    finally:
+        for c in cursors.values():
+            c.close()
+        for enc in encoders.values():
+            enc.close()
+    if on_frames is not None and n % 30:
+        on_frames(n % 30)
+    videos: dict[str, StagedVideo] = {}
+    for f in features:
+        path = folder / f"{_safe(f.key)}.mp4"
+        mode = "encode"
+        if f.key in copy:
+            remux(copy[f.key], path, fps=schema.fps, frames=n, stream=f.source, episode=episode)
+            mode = "copy"
+        got = count_frames(path, stream=f.key, episode=episode)
+        if got != n:
+            raise SourceError(
+                f"encoded {got} frames for {n} control ticks; refusing to stage an episode that lost frames",
+                episode=episode,
+                stream=f.key,
+                file=path,
+            )
+        h, w = stats[f.key].shape
+        videos[f.key] = StagedVideo(f.key, path, n, mode, w, h, stats[f.key].finish())
+    staged = StagedEpisode(
+        source_id=episode,
+        source_root=str(Path(reader.root).resolve()),
+        source_hash=source_hash,
+        files=files,
+        task=task,
+        length=n,
+        features=numeric.features,
+        videos=videos,
+        alignment={
+            "clock": {
+                "stream": numeric.clock.stream,
+                "ticks": n,
+                "tolerance_ms": numeric.clock.tolerance_ns / 1e6,
+                "timestamps": numeric.clock.times_ns is not None,
+            },
+            "tables": numeric.reports,
+            "streams": {a.stream: a.report() for a in aligned.values()},
+        },
+        warnings=warnings,
+        folder=folder,
+    )
+    staged.save()
+    return staged
+
+
+def _needed_views(schema: RigSchema, features: list[VideoFeature]) -> list[ViewSpec]:
+    names = [*schema.canvas.visual, *schema.canvas.tactile]
+    names += [f.source for f in features if f.kind is not VideoKind.CANVAS and f.source not in names]
+    return [schema.views[n] for n in names]
+
+
+def _align(
+    reader: EpisodeReader,
+    schema: RigSchema,
+    options: IngestOptions,
+    view: ViewSpec,
+    infos: dict[str, StreamInfo],
+    clock: Any,
+) -> StreamAlignment:
+    episode = reader.episode_id
+    times = reader.frame_times_ns(view.key)
+    info = infos.get(view.key)
+    n_frames: int | None = None
+    if info is not None and info.path.suffix.lower() in CONTAINER_SUFFIXES:
+        if not info.path.is_file():
+            raise SourceError(
+                "missing video file of camera stream", episode=episode, stream=view.key, file=info.path
+            )
+        n_frames = count_frames(info.path, stream=view.key, episode=episode)
+    elif info is not None and info.frames is not None:
+        n_frames = info.frames
+    if n_frames is None:
+        n_frames = len(times) if times is not None else 0
+    if times is not None and len(times) != n_frames:
+        raise SourceError(
+            f"timestamps.csv has {len(times)} rows but the video has {n_frames} frames; "
+            "they must describe the same frames (truncated video or stale timestamps?)",
+            episode=episode,
+            stream=view.key,
+            file=info.path if info is not None else None,
+        )
+    tol = round(options.tolerance_s * 1e9) if options.tolerance_s is not None else clock.tolerance_ns
+    max_hold = options.max_hold if options.max_hold is not None else schema.alignment.max_hold
+    return align_frames(
+        clock.times_ns,
+        times,
+        n_ticks=clock.n,
+        n_frames=n_frames,
+        tolerance_ns=tol,
+        max_hold=max_hold,
+        stream=view.key,
+        episode=episode,
+        index_fallback=schema.alignment.index_fallback,
+    )
+
+
+def _safe(key: str) -> str:
+    return key.replace("/", "_")

@@ -1,0 +1,137 @@
+"""The control clock and the numeric features of one episode, from its tables."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacdata.align import check_monotonic, fixed_grid, match_rows
+from tacdata.errors import AlignmentError, SourceError
+from tacdata.schema import RigSchema
+from tacdata.sources.base import EpisodeReader, Table
+
+__all__ = ["Clock", "NumericEpisode", "read_numeric"]
+
+
+@dataclass(frozen=True)
+class Clock:
+    """Control ticks: ``times_ns`` (``None`` when the clock stream has no time column)."""
+
+    n: int
+    times_ns: np.ndarray | None
+    tolerance_ns: int
+    stream: str
+    grid: bool = False
+
+
+@dataclass(frozen=True)
+class NumericEpisode:
+    """The clock, every numeric feature as ``(T, D)`` float arrays, and per-table reports."""
+
+    clock: Clock
+    features: dict[str, np.ndarray]
+    reports: dict[str, dict[str, Any]]
+
+
+def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
+    """Read the tables a schema needs, align them to the clock and build its numeric features.
+
+    Raises:
+        SourceError: A table or column is missing, or table row counts disagree.
+        AlignmentError: Timestamps go backwards or exceed tolerance.
+    """
+    episode = reader.episode_id
+    needed = {c.stream for f in schema.features.values() for c in f.columns}
+    if schema.clock.stream is not None:
+        needed.add(schema.clock.stream)
+    tables = {name: reader.read_table(schema.stream(name).key) for name in sorted(needed)}
+    clock = _clock(schema, tables, episode)
+    rows: dict[str, np.ndarray] = {}
+    reports: dict[str, dict[str, Any]] = {}
+    for name, table in tables.items():
+        rows[name], reports[name] = _rows_for_clock(name, table, clock, schema, episode)
+    features: dict[str, np.ndarray] = {}
+    for key, spec in schema.features.items():
+        if spec.shift is not None:
+            continue
+        cols = []
+        for c in spec.columns:
+            table = tables[c.stream]
+            if c.column not in table.columns:
+                raise SourceError(
+                    f"missing column {c.column!r} needed by feature {key} (columns present: "
+                    f"{', '.join(table.columns) or 'none'})",
+                    episode=episode,
+                    stream=table.name,
+                    file=table.path,
+                )
+            cols.append(table.columns[c.column][rows[c.stream]] * c.scale + c.offset)
+        features[key] = np.stack(cols, axis=1).astype(spec.dtype)
+    for key, spec in schema.features.items():
+        if spec.shift is None:
+            continue
+        base = features[spec.shift.of]
+        idx = np.minimum(np.arange(clock.n) + spec.shift.steps, clock.n - 1)
+        features[key] = base[idx].astype(spec.dtype)
+    return NumericEpisode(clock=clock, features=features, reports=reports)
+
+
+def _clock(schema: RigSchema, tables: dict[str, Table], episode: str) -> Clock:
+    period_ns = 1e9 / schema.fps
+    tol_s = schema.alignment.tolerance_s
+    tol = round(tol_s * 1e9) if tol_s is not None else round(period_ns / 2)
+    if schema.clock.stream is not None:
+        table = tables[schema.clock.stream]
+        n = len(table)
+        if n == 0:
+            raise SourceError("the clock table has no rows (zero-length episode)", episode=episode)
+        if table.time_ns is not None:
+            check_monotonic(table.time_ns, stream=table.name, episode=episode)
+        return Clock(n=n, times_ns=table.time_ns, tolerance_ns=tol, stream=table.name)
+    rate = float(schema.clock.rate or schema.fps)
+    timed = [t.time_ns for t in tables.values() if t.time_ns is not None and len(t.time_ns)]
+    if not timed:
+        n = min((len(t) for t in tables.values()), default=0)
+        return Clock(n=n, times_ns=None, tolerance_ns=tol, stream=f"grid@{rate:g}Hz")
+    start = max(int(t[0]) for t in timed)
+    end = min(int(t[-1]) for t in timed)
+    if end < start:
+        raise AlignmentError("the tables' time ranges do not overlap", episode=episode)
+    grid = fixed_grid(start, end, rate)
+    return Clock(n=len(grid), times_ns=grid, tolerance_ns=tol, stream=f"grid@{rate:g}Hz", grid=True)
+
+
+def _rows_for_clock(
+    name: str, table: Table, clock: Clock, schema: RigSchema, episode: str
+) -> tuple[np.ndarray, dict[str, Any]]:
+    n = clock.n
+    if clock.grid and clock.times_ns is not None and table.time_ns is not None:
+        rows = match_rows(
+            clock.times_ns, table.time_ns, tolerance_ns=clock.tolerance_ns, stream=table.name, episode=episode
+        )
+        return rows, {"rows": len(table), "method": "timestamps"}
+    if len(table) != n:
+        raise SourceError(
+            f"row counts disagree: {table.name} has {len(table)} rows but the clock stream "
+            f"{clock.stream} has {n}; every table needs one row per control tick",
+            episode=episode,
+            stream=table.name,
+            file=table.path,
+        )
+    report: dict[str, Any] = {"rows": len(table), "method": "index"}
+    if table.time_ns is not None and clock.times_ns is not None:
+        check_monotonic(table.time_ns, stream=table.name, episode=episode)
+        off = np.abs(table.time_ns - clock.times_ns)
+        worst = int(np.argmax(off))
+        if off[worst] > clock.tolerance_ns:
+            raise AlignmentError(
+                f"row {worst + 1} is {off[worst] / 1e6:.1f} ms from the clock's row (tolerance "
+                f"{clock.tolerance_ns / 1e6:.1f} ms); the tables' timestamps exceed tolerance",
+                episode=episode,
+                stream=table.name,
+                time_s=(int(clock.times_ns[worst]) - int(clock.times_ns[0])) / 1e9,
+            )
+        report["max_offset_ms"] = round(float(off[worst]) / 1e6, 3)
+    return np.arange(n), report
