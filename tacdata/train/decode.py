@@ -1,0 +1,282 @@
+"""A fast frame decoder for dataset video features: one pass per sample, only what is needed.
+
+LeRobot's pyav path opens the file, seeks to the keyframe before the first timestamp asked
+for and converts every frame up to the last one to RGB (49 frames for 13 at stride 4).
+:class:`FrameDecoder` instead keeps files open per worker, reads each file's keyframes once
+from its packet flags, and for every requested frame either decodes forward or seeks to the
+nearest keyframe, whichever decodes fewer frames; only requested frames are converted to RGB.
+The conversion (``to_ndarray(format="rgb24")``) and the frame choice (nearest presentation
+time within ``tolerance_s``) are LeRobot's, so both return identical pixels.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import av
+import numpy as np
+
+from tacdata.errors import DatasetError, DecodeError
+
+__all__ = ["FrameDecoder", "LeRobotFrameDecoder", "VideoIndex"]
+
+
+@dataclass(frozen=True)
+class VideoIndex:
+    """Presentation times of every frame of a video file and which ones are keyframes.
+
+    Attributes:
+        pts: Sorted presentation timestamps of all frames (stream time base units).
+        keyframe_pts: Sorted presentation timestamps of keyframes.
+        time_base: Seconds per pts unit.
+        reorders: Whether decode order differs from presentation order (B-frames).
+    """
+
+    pts: np.ndarray
+    keyframe_pts: np.ndarray
+    time_base: Fraction
+    reorders: bool
+
+    @classmethod
+    def read(cls, path: Path) -> VideoIndex:
+        """Demux ``path`` once (no decoding) and collect packet times and keyframe flags."""
+        try:
+            with av.open(str(path)) as container:
+                stream = container.streams.video[0]
+                pts: list[int] = []
+                keys: list[int] = []
+                for packet in container.demux(stream):
+                    if packet.size == 0 or packet.pts is None:
+                        continue
+                    pts.append(packet.pts)
+                    if packet.is_keyframe:
+                        keys.append(packet.pts)
+                time_base = Fraction(stream.time_base)
+        except (av.error.FFmpegError, IndexError, OSError) as exc:
+            raise DecodeError(f"cannot index video ({exc})", file=path) from exc
+        if not keys:
+            raise DecodeError("video has no keyframe; re-encode it", file=path)
+        decode_order = np.asarray(pts, dtype=np.int64)
+        reorders = bool(len(decode_order) > 1 and (np.diff(decode_order) <= 0).any())
+        return cls(np.sort(decode_order), np.sort(np.asarray(keys, dtype=np.int64)), time_base, reorders)
+
+    def nearest(self, times_s: np.ndarray, tolerance_s: float, path: Path) -> np.ndarray:
+        """The frame pts nearest each time in seconds, checked against ``tolerance_s``."""
+        secs = self.pts * float(self.time_base)
+        pos = np.searchsorted(secs, times_s)
+        lo = np.clip(pos - 1, 0, len(secs) - 1)
+        hi = np.clip(pos, 0, len(secs) - 1)
+        pick = np.where(np.abs(times_s - secs[lo]) <= np.abs(secs[hi] - times_s), lo, hi)
+        err = np.abs(secs[pick] - times_s)
+        bad = err >= tolerance_s
+        if bad.any():
+            t = float(np.asarray(times_s)[bad][0])
+            raise DatasetError(
+                f"no frame within {tolerance_s}s of t={t:.4f}s (nearest is {err[bad][0]:.4f}s away); "
+                "the video is shorter than its rows or its timestamps are off: run `tacdata check`",
+                file=path,
+                time_s=t,
+            )
+        return self.pts[pick]
+
+    def keyframe_before(self, pts: int) -> int:
+        """The last keyframe at or before ``pts``."""
+        i = int(np.searchsorted(self.keyframe_pts, pts, side="right")) - 1
+        return int(self.keyframe_pts[max(i, 0)])
+
+    def decode_set(self, targets: np.ndarray) -> set[int]:
+        """Pts of the packets to decode for ``targets``: each from its keyframe up to itself."""
+        key_pos = np.searchsorted(self.keyframe_pts, targets, side="right") - 1
+        lo = np.searchsorted(self.pts, self.keyframe_pts[np.maximum(key_pos, 0)])
+        hi = np.searchsorted(self.pts, targets)
+        needed: set[int] = set()
+        for a, b in zip(lo.tolist(), hi.tolist(), strict=True):
+            needed.update(self.pts[a : b + 1].tolist())
+        return needed
+
+
+class _OpenVideo:
+    """An open container of one video file."""
+
+    def __init__(self, path: Path, index: VideoIndex, threads: int | None) -> None:
+        self.path = path
+        self.index = index
+        try:
+            self.container: Any = av.open(str(path))
+        except (av.error.FFmpegError, OSError) as exc:
+            raise DecodeError(f"cannot open video ({exc})", file=path) from exc
+        self.stream = self.container.streams.video[0]
+        if threads is not None:
+            self.stream.thread_type = "SLICE" if threads == 1 else "AUTO"
+            self.stream.thread_count = threads
+
+    def close(self) -> None:
+        self.container.close()
+
+
+class FrameDecoder:
+    """Decode frames of video files at given times, with files kept open per process.
+
+    Per call it seeks once, to the keyframe before the first frame wanted, and demuxes
+    forward. Packets of a stream without frame reordering are decoded only from the keyframe
+    before each wanted frame up to that frame; the others are skipped undecoded (nothing
+    after a keyframe references them). Streams with reordering (B-frames) decode every
+    packet from the first keyframe on.
+
+    Safe to hand to ``DataLoader`` workers: open files are per process and are not pickled.
+
+    Args:
+        tolerance_s: Maximum distance between a requested time and the frame returned.
+        max_open: Open files kept per process (least recently used closed first).
+        threads: Codec threads per open file; ``None`` uses one inside ``DataLoader``
+            workers (they already fill the cores) and the codec's default elsewhere.
+    """
+
+    def __init__(self, *, tolerance_s: float = 1e-4, max_open: int = 8, threads: int | None = None) -> None:
+        self.tolerance_s = tolerance_s
+        self.max_open = max_open
+        self.threads = threads
+        self._pid = os.getpid()
+        self._open: OrderedDict[Path, _OpenVideo] = OrderedDict()
+        self._indexes: OrderedDict[Path, VideoIndex] = OrderedDict()
+        self.decoded = 0  # packets decoded so far (for benchmarks)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_open"] = OrderedDict()
+        return state
+
+    def _check_process(self) -> None:
+        if os.getpid() != self._pid:  # forked: the parent's containers are not ours to use
+            self._open = OrderedDict()
+            self._pid = os.getpid()
+
+    def _threads(self) -> int | None:
+        if self.threads is not None:
+            return self.threads
+        import torch.utils.data
+
+        return 1 if torch.utils.data.get_worker_info() is not None else None
+
+    def index(self, path: Path) -> VideoIndex:
+        """The (cached) packet index of ``path``."""
+        idx = self._indexes.get(path)
+        if idx is None:
+            idx = VideoIndex.read(path)
+            self._indexes[path] = idx
+            while len(self._indexes) > max(32, self.max_open):
+                self._indexes.popitem(last=False)
+        else:
+            self._indexes.move_to_end(path)
+        return idx
+
+    def _video(self, path: Path) -> _OpenVideo:
+        self._check_process()
+        video = self._open.get(path)
+        if video is None:
+            video = _OpenVideo(path, self.index(path), self._threads())
+            self._open[path] = video
+            while len(self._open) > self.max_open:
+                self._open.popitem(last=False)[1].close()
+        else:
+            self._open.move_to_end(path)
+        return video
+
+    def decode(self, path: Path, times_s: Sequence[float]) -> np.ndarray:
+        """Frames of ``path`` nearest each time (seconds), as ``(N, H, W, 3)`` uint8 in request order.
+
+        Raises:
+            DatasetError: A time has no frame within ``tolerance_s``.
+            DecodeError: The file cannot be opened or decoded.
+        """
+        path = Path(path)
+        video = self._video(path)
+        wanted = video.index.nearest(np.asarray(times_s, dtype=np.float64), self.tolerance_s, path)
+        try:
+            images = self._decode_pts(video, np.unique(wanted))
+        except av.error.FFmpegError as exc:
+            self._drop(path)
+            raise DecodeError(
+                f"video decode failed ({exc}); the file is corrupt or truncated", file=path
+            ) from exc
+        first = next(iter(images.values()))
+        out = np.empty((len(wanted), *first.shape), dtype=first.dtype)
+        for i, pts in enumerate(wanted.tolist()):
+            out[i] = images[pts]
+        return out
+
+    def _decode_pts(self, video: _OpenVideo, targets: np.ndarray) -> dict[int, np.ndarray]:
+        index = video.index
+        todo = set(targets.tolist())
+        needed = None if index.reorders else index.decode_set(targets)
+        video.container.seek(
+            index.keyframe_before(int(targets[0])), backward=True, any_frame=False, stream=video.stream
+        )
+        codec = video.stream.codec_context
+        images: dict[int, np.ndarray] = {}
+        last = int(targets[-1])
+        for packet in video.container.demux(video.stream):
+            if packet.pts is not None and needed is not None and packet.pts not in needed:
+                if packet.pts > last:
+                    break
+                continue
+            self.decoded += 1
+            for frame in codec.decode(packet):
+                if frame.pts in todo:
+                    images[frame.pts] = frame.to_ndarray(format="rgb24")
+                    todo.discard(frame.pts)
+            if not todo:
+                return images
+        for frame in codec.decode(None):  # drain a decoder that holds frames back
+            if frame.pts in todo:
+                images[frame.pts] = frame.to_ndarray(format="rgb24")
+                todo.discard(frame.pts)
+        if todo:
+            self._drop(video.path)
+            pts = min(todo)
+            raise DecodeError(
+                f"frame at pts {pts} not produced by the decoder; the file is truncated or corrupt",
+                file=video.path,
+                time_s=float(pts * index.time_base),
+            )
+        return images
+
+    def _drop(self, path: Path) -> None:
+        video = self._open.pop(path, None)
+        if video is not None:
+            video.close()
+
+    def close(self) -> None:
+        """Close every open file of this process."""
+        self._check_process()
+        for video in self._open.values():
+            video.close()
+        self._open.clear()
+
+
+class LeRobotFrameDecoder:
+    """LeRobot's own pyav decoder behind :class:`FrameDecoder`'s interface (the reference path)."""
+
+    def __init__(self, *, tolerance_s: float = 1e-4) -> None:
+        self.tolerance_s = tolerance_s
+
+    def decode(self, path: Path, times_s: Sequence[float]) -> np.ndarray:
+        """Frames nearest each time as ``(N, H, W, 3)`` uint8, decoded by LeRobot (pyav backend)."""
+        import torch
+        from lerobot.datasets.video_utils import decode_video_frames
+
+        try:
+            frames = decode_video_frames(Path(path), list(times_s), self.tolerance_s, "pyav")
+        except Exception as exc:  # FrameTimestampError, av errors
+            raise DecodeError(f"LeRobot could not decode the frames ({exc})", file=path) from exc
+        # LeRobot returns float32 u8/255: multiplying back and rounding is exact.
+        return (frames * 255).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
+
+    def close(self) -> None:
+        """Nothing to close: LeRobot opens the file on every call."""

@@ -1,0 +1,250 @@
+"""The numeric index of a tacdata LeRobot dataset, read once through LeRobot's own loaders.
+
+State, action and timestamps of every frame become small numpy arrays (a few bytes per frame,
+shared copy-on-write by ``DataLoader`` workers); video frames are never loaded here. The
+episode table comes from ``LeRobotDatasetMetadata``, the rows from ``LeRobotDataset``'s
+``hf_dataset``, so any dataset LeRobot loads is indexed the same way.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tacdata.canvas import META_FILE, CanvasLayout, load_layout
+from tacdata.errors import DatasetError, TacdataError
+
+__all__ = ["DatasetIndex", "EpisodeInfo", "VideoFeature"]
+
+DEFAULT_CANVAS_KEY = "observation.images.canvas"
+
+
+@dataclass(frozen=True)
+class VideoFeature:
+    """A video feature of the dataset and what it shows (from ``meta/tacdata.json``)."""
+
+    key: str
+    kind: str  # canvas | visual | tactile
+    source: str | None
+    height: int
+    width: int
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """One episode: its rows in the dataset and where its frames sit in each video file."""
+
+    index: int
+    start: int
+    length: int
+    videos: Mapping[str, tuple[Path, float]]  # key -> (file, from_timestamp in s)
+
+
+@dataclass
+class DatasetIndex:
+    """Everything a training sample needs except pixels.
+
+    Attributes:
+        root: Dataset root folder.
+        fps: Frame rate in Hz.
+        state: ``(N, Ds)`` float32 proprio state per dataset row.
+        action: ``(N, Da)`` float32 action per dataset row.
+        timestamp: ``(N,)`` float64 row timestamp in seconds (LeRobot's ``frame_index / fps``).
+        task_index: ``(N,)`` int64 task of each row.
+        tasks: Task index to instruction text.
+        episodes: Episode index to its info.
+        features: LeRobot feature dicts (``info.json``).
+        layout: Canvas layout, or ``None`` for a dataset without ``meta/tacdata.json``.
+        canvas_key: The canvas video feature.
+        videos: Video features and what each shows.
+        state_key: Feature holding the state.
+        action_key: Feature holding the action.
+    """
+
+    root: Path
+    fps: float
+    state: np.ndarray
+    action: np.ndarray
+    timestamp: np.ndarray
+    task_index: np.ndarray
+    tasks: dict[int, str]
+    episodes: dict[int, EpisodeInfo]
+    features: dict[str, dict[str, Any]]
+    layout: CanvasLayout | None
+    canvas_key: str
+    videos: dict[str, VideoFeature]
+    state_key: str
+    action_key: str
+
+    @classmethod
+    def open(
+        cls,
+        root: Path,
+        *,
+        repo_id: str | None = None,
+        state_key: str = "observation.state",
+        action_key: str = "action",
+        canvas_key: str | None = None,
+    ) -> DatasetIndex:
+        """Index a local dataset offline (``HF_HUB_OFFLINE`` is set if unset).
+
+        Raises:
+            DatasetError: The dataset does not load, or lacks the state, action or canvas feature.
+        """
+        root = Path(root)
+        os.environ.setdefault("HF_HUB_OFFLINE", "1")
+        if not (root / "meta" / "info.json").is_file():
+            raise DatasetError(
+                "no meta/info.json: not a LeRobot dataset (make one with `tacdata ingest`)", file=root
+            )
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        try:
+            ds = LeRobotDataset(repo_id or f"local/{root.name}", root=root, video_backend="pyav")
+        except TacdataError:
+            raise
+        except Exception as exc:  # LeRobot raises many unrelated types on a broken dataset
+            raise DatasetError(
+                f"LeRobot cannot load the dataset ({exc!r}); run `tacdata check`", file=root
+            ) from exc
+        features = dict(ds.meta.features)
+        for key in (state_key, action_key):
+            if key not in features:
+                raise DatasetError(
+                    f"feature {key!r} not in the dataset (features: {', '.join(sorted(features))}); "
+                    "pass state_key=/action_key=",
+                    file=root / "meta" / "info.json",
+                )
+        table = ds.hf_dataset.data
+        rows = _column(table, "index").astype(np.int64)
+        order = np.argsort(rows, kind="stable")
+        if not np.array_equal(rows[order], np.arange(len(rows))):
+            raise DatasetError(
+                "dataset rows are not numbered 0..N-1; run `tacdata check`", file=root / "data"
+            )
+        state = _column(table, state_key)[order].astype(np.float32)
+        action = _column(table, action_key)[order].astype(np.float32)
+        timestamp = _column(table, "timestamp")[order].astype(np.float32).astype(np.float64)
+        task_index = _column(table, "task_index")[order].astype(np.int64)
+        tasks = {
+            int(i): str(name)
+            for name, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)
+        }
+        layout, tac_canvas_key, videos = _tacdata_meta(root, features)
+        key = canvas_key or tac_canvas_key or DEFAULT_CANVAS_KEY
+        if key not in videos:
+            raise DatasetError(
+                f"video feature {key!r} not in the dataset (video features: "
+                f"{', '.join(sorted(videos)) or 'none'})",
+                file=root / "meta" / "info.json",
+            )
+        infos = _episodes(ds, root, videos)
+        return cls(
+            root=root,
+            fps=float(ds.meta.fps),
+            state=state,
+            action=action,
+            timestamp=timestamp,
+            task_index=task_index,
+            tasks=tasks,
+            episodes=infos,
+            features=features,
+            layout=layout,
+            canvas_key=key,
+            videos=videos,
+            state_key=state_key,
+            action_key=action_key,
+        )
+
+    def names(self, key: str) -> list[str] | None:
+        """Per-dimension names of a vector feature, when the dataset has them."""
+        names = self.features.get(key, {}).get("names")
+        if isinstance(names, Mapping):
+            names = next(iter(names.values()), None)
+        return [str(n) for n in names] if isinstance(names, list) else None
+
+    def tactile_features(self) -> list[VideoFeature]:
+        """Stored tactile video features (not the canvas), in layout order where known."""
+        tac = [v for v in self.videos.values() if v.kind == "tactile"]
+        if self.layout is not None:
+            order = {t.source: i for i, t in enumerate(self.layout.tiles)}
+            tac.sort(key=lambda v: order.get(v.source, len(order)))
+        return tac
+
+    def content_hash(self) -> str:
+        """SHA-256 over the data parquet files and ``meta/info.json`` (what statistics depend on)."""
+        digest = hashlib.sha256()
+        files = [*sorted((self.root / "data").glob("*/*.parquet")), self.root / "meta" / "info.json"]
+        for path in files:
+            digest.update(str(path.relative_to(self.root)).encode())
+            with path.open("rb") as fh:
+                digest.update(hashlib.file_digest(fh, "sha256").digest())
+        return digest.hexdigest()
+
+
+def _column(table: Any, key: str) -> np.ndarray:
+    """A column of a pyarrow table as numpy (fixed-size lists become 2-D)."""
+    import pyarrow as pa
+
+    col = table.column(key).combine_chunks()
+    if pa.types.is_fixed_size_list(col.type):
+        return col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), col.type.list_size)
+    if pa.types.is_list(col.type):
+        return np.asarray(col.to_pylist())
+    return col.to_numpy(zero_copy_only=False)
+
+
+def _tacdata_meta(
+    root: Path, features: Mapping[str, Mapping[str, Any]]
+) -> tuple[CanvasLayout | None, str | None, dict[str, VideoFeature]]:
+    path = root / META_FILE
+    meta: dict[str, Any] = {}
+    layout = None
+    if path.is_file():
+        try:
+            meta = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DatasetError(f"{META_FILE} is not valid JSON ({exc})", file=path) from exc
+        layout = load_layout(root)
+    declared = meta.get("video_features") or {}
+    videos: dict[str, VideoFeature] = {}
+    for key, feat in features.items():
+        if feat.get("dtype") != "video":
+            continue
+        info = declared.get(key) or {}
+        kind = info.get("kind") or ("canvas" if key == meta.get("canvas_key") else None)
+        if kind is None:
+            kind = "tactile" if "tactile" in key else "visual"
+        shape = list(feat.get("shape") or (0, 0, 3))
+        videos[key] = VideoFeature(key, str(kind), info.get("source"), int(shape[0]), int(shape[1]))
+    return layout, meta.get("canvas_key"), videos
+
+
+def _episodes(ds: Any, root: Path, videos: Mapping[str, VideoFeature]) -> dict[int, EpisodeInfo]:
+    infos: dict[int, EpisodeInfo] = {}
+    for row in ds.meta.episodes:
+        ep = int(row["episode_index"])
+        start, end = int(row["dataset_from_index"]), int(row["dataset_to_index"])
+        files: dict[str, tuple[Path, float]] = {}
+        for key in videos:
+            try:
+                rel = ds.meta.video_path.format(
+                    video_key=key,
+                    chunk_index=int(row[f"videos/{key}/chunk_index"]),
+                    file_index=int(row[f"videos/{key}/file_index"]),
+                )
+                files[key] = (root / rel, float(row[f"videos/{key}/from_timestamp"]))
+            except (KeyError, TypeError) as exc:
+                raise DatasetError(
+                    f"episode {ep} has no video location for {key!r} ({exc!r}); run `tacdata check`",
+                    file=root / "meta" / "episodes",
+                ) from exc
+        infos[ep] = EpisodeInfo(ep, start, end - start, files)
+    return infos
