@@ -99,6 +99,9 @@ def make_profile(preset: TaskPreset, *, fps: int, rng: np.random.Generator) -> G
     b.flat(rng.uniform(*preset.approach_s), min_frames=20)
     for obj in range(preset.objects):
         obj_mm = rng.uniform(*preset.object_width_mm)
+        # After a partial reopening the next object may be drawn wider than the fingers are
+        # open; keep its closure a real (>= 4 mm) closing move, as the docstring promises.
+        obj_mm = min(obj_mm, b.width - 4.0)
         objects.append(obj_mm)
         squeeze = rng.uniform(1.5, 3.0)
         # Staircase closure: 1-3 steps, pauses of up to a second between them. Every step but
