@@ -124,12 +124,13 @@ _Logger = Callable[[rr.RecordingStream], tuple[EpisodeLog, "CanvasLayout | None"
 
 
 def _bind_raw(reader: EpisodeReader, prefer: VideoMethod | None, phases: bool) -> _Logger:
-    from tacdata.view.phases import log_phases
     from tacdata.view.raw import log_raw_episode
 
     def run(rec: rr.RecordingStream) -> tuple[EpisodeLog, CanvasLayout | None]:
         log = log_raw_episode(rec, reader, prefer=prefer)
         if phases:
+            from tacdata.view.phases import log_phases
+
             log_phases(rec, reader, log)
         return log, None
 
