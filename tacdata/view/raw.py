@@ -7,7 +7,6 @@ clock is reported in the episode's metadata document.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,48 +17,29 @@ from tacdata.sources.base import EpisodeReader, StreamInfo, StreamKind, Table
 from tacdata.video.decode import count_frames
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import PLOTS, TACTILE, VISUAL, EpisodeLog
-from tacdata.view.series import log_series
+from tacdata.view.series import PlotSpec, log_plots
 from tacdata.view.timeline import SampleTimes, nearest_ticks
 from tacdata.view.video import VideoLog, VideoMethod, log_images, log_video
 
-__all__ = ["CONTROL_TABLE", "RAW_PLOTS", "RawPlot", "log_raw_episode"]
+__all__ = ["CONTROL_TABLE", "RAW_PLOTS", "log_raw_episode"]
 
 #: The table whose rows define the control clock (DESIGN.md: measured state at 30 Hz).
 CONTROL_TABLE = "observation.state.joint_position"
 _VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v")
 
 
-@dataclass(frozen=True)
-class RawPlot:
-    """Which table columns go to which plot entity, scaled into display units.
-
-    Attributes:
-        table: Table (stream) name.
-        columns: Columns plotted, one series each.
-        entity: Entity path of the plot.
-        scale: Factor from stored to displayed units.
-        names: Series names in the legend (default: the column names).
-    """
-
-    table: str
-    columns: tuple[str, ...]
-    entity: str
-    scale: float = 1.0
-    names: tuple[str, ...] | None = None
-
-
 _J = tuple(f"j{i}" for i in range(1, 8))
 _R = tuple(f"r{i}" for i in range(1, 7))
 #: The Flexiv + InTac layout: state gripper is a width in metres, the action CSV's
 #: ``gripper.pos`` is normalised 0..1 of a 0.1 m stroke (upstream multiplies by 0.1).
-RAW_PLOTS: tuple[RawPlot, ...] = (
-    RawPlot(CONTROL_TABLE, ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
-    RawPlot("actions.eef_pose", ("gripper.pos",), f"{PLOTS}/gripper/command_mm", 100.0, ("command (mm)",)),
-    RawPlot(CONTROL_TABLE, _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
-    RawPlot("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
-    RawPlot("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
-    RawPlot("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
-    RawPlot("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
+RAW_PLOTS: tuple[PlotSpec, ...] = (
+    PlotSpec(CONTROL_TABLE, ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
+    PlotSpec("actions.eef_pose", ("gripper.pos",), f"{PLOTS}/gripper/command_mm", 100.0, ("command (mm)",)),
+    PlotSpec(CONTROL_TABLE, _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
+    PlotSpec("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
+    PlotSpec("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
+    PlotSpec("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
+    PlotSpec("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
 )
 
 
@@ -68,7 +48,7 @@ def log_raw_episode(
     reader: EpisodeReader,
     *,
     prefer: VideoMethod | None = None,
-    plots: tuple[RawPlot, ...] = RAW_PLOTS,
+    plots: tuple[PlotSpec, ...] = RAW_PLOTS,
 ) -> EpisodeLog:
     """Log every stream of ``reader`` on ``rec`` and return what was logged."""
     meta = reader.metadata()
@@ -138,28 +118,10 @@ def _log_tables(
     control_ns: np.ndarray | None,
     t0: int,
     fps: float,
-    plots: tuple[RawPlot, ...],
+    plots: tuple[PlotSpec, ...],
 ) -> list[str]:
-    logged: list[str] = []
-    used: dict[str, set[str]] = {name: set() for name in tables}
-    for plot in plots:
-        table = tables.get(plot.table)
-        if table is None or not all(c in table.columns for c in plot.columns):
-            continue
-        values = table.matrix(plot.columns) * plot.scale
-        times = _table_times(table, control_ns, t0, fps)
-        log_series(rec, plot.entity, values, times, names=plot.names or plot.columns)
-        used[plot.table].update(plot.columns)
-        logged.append(plot.entity)
-    for name, table in tables.items():
-        # a ``gripper`` column outside the control table repeats the measured width
-        rest = [c for c in table.columns if c not in used[name] and c != "gripper"]
-        if not rest:
-            continue
-        entity = f"{PLOTS}/other/{name}"
-        log_series(rec, entity, table.matrix(rest), _table_times(table, control_ns, t0, fps), names=rest)
-        logged.append(entity)
-    return logged
+    sources = {name: (t.columns, _table_times(t, control_ns, t0, fps)) for name, t in tables.items()}
+    return log_plots(rec, sources, plots, other_root=f"{PLOTS}/other")
 
 
 def _log_stream(

@@ -2,14 +2,70 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
 from tacdata.view.timeline import SampleTimes
 
-__all__ = ["log_points", "log_series", "log_strip"]
+__all__ = ["PlotSpec", "log_plots", "log_points", "log_series", "log_strip"]
+
+
+@dataclass(frozen=True)
+class PlotSpec:
+    """Which columns of a source (table or dataset feature) go to which plot entity.
+
+    Attributes:
+        source: Table (raw stream) or feature (dataset) name.
+        columns: Columns plotted, one series each.
+        entity: Entity path of the plot.
+        scale: Factor from stored to displayed units.
+        names: Series names in the legend (default: the column names).
+    """
+
+    source: str
+    columns: tuple[str, ...]
+    entity: str
+    scale: float = 1.0
+    names: tuple[str, ...] | None = None
+
+
+#: Columns never plotted as leftovers: a ``gripper`` outside the spec'd plots repeats the
+#: measured width (the Flexiv eef pose CSV carries it too).
+_NOT_LEFTOVER = frozenset({"gripper"})
+
+
+def log_plots(
+    rec: rr.RecordingStream,
+    sources: Mapping[str, tuple[Mapping[str, np.ndarray], SampleTimes]],
+    specs: Sequence[PlotSpec],
+    *,
+    other_root: str,
+) -> list[str]:
+    """Log every spec whose columns exist, then each source's leftover columns under ``other_root``."""
+    logged: list[str] = []
+    used: dict[str, set[str]] = {name: set() for name in sources}
+    for spec in specs:
+        if spec.source not in sources:
+            continue
+        columns, times = sources[spec.source]
+        if not all(c in columns for c in spec.columns):
+            continue
+        values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in spec.columns], axis=1)
+        log_series(rec, spec.entity, values * spec.scale, times, names=spec.names or spec.columns)
+        used[spec.source].update(spec.columns)
+        logged.append(spec.entity)
+    for name, (columns, times) in sources.items():
+        rest = [c for c in columns if c not in used[name] and c not in _NOT_LEFTOVER]
+        if not rest:
+            continue
+        entity = f"{other_root}/{name}"
+        values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in rest], axis=1)
+        log_series(rec, entity, values, times, names=rest)
+        logged.append(entity)
+    return logged
 
 
 def log_series(

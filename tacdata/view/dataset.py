@@ -1,0 +1,266 @@
+"""Log one episode of a LeRobot v3.0 dataset (as written by ``tacdata ingest``) to rerun.
+
+Reads the dataset's files directly (``meta/info.json``, ``meta/episodes``, the episode's
+rows of ``data/``, its segment of each shared video file): no decoded frames, no LeRobot
+dataset object. Works on any v3.0 dataset; ``meta/tacdata.json`` adds the canvas layout,
+what each video feature shows and the episode's provenance and alignment report.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+import rerun as rr
+
+from tacdata.canvas import META_FILE, CanvasLayout
+from tacdata.errors import DatasetError, TacdataError
+from tacdata.view.document import log_documents, markdown_table
+from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
+from tacdata.view.series import PlotSpec, log_plots
+from tacdata.view.timeline import SampleTimes
+from tacdata.view.video import Segment, VideoMethod, log_video
+
+__all__ = ["DATASET_PLOTS", "DatasetSource"]
+
+_J = tuple(f"j{i}" for i in range(1, 8))
+_R = tuple(f"r{i}" for i in range(1, 7))
+#: Plots of the Flexiv features (tacdata's default schema stores gripper widths in metres).
+DATASET_PLOTS: tuple[PlotSpec, ...] = (
+    PlotSpec("observation.state", ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
+    PlotSpec("action", ("gripper",), f"{PLOTS}/gripper/action_mm", 1000.0, ("action (mm)",)),
+    PlotSpec("actions.eef_pose", ("gripper",), f"{PLOTS}/gripper/command_mm", 1000.0, ("command (mm)",)),
+    PlotSpec("observation.state", _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
+    PlotSpec("action", _J, f"{PLOTS}/joints/action", names=tuple(f"{j} action (rad)" for j in _J)),
+    PlotSpec("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
+    PlotSpec("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
+    PlotSpec("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
+    PlotSpec("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
+)
+_BOOKKEEPING = frozenset({"timestamp", "frame_index", "episode_index", "index", "task_index"})
+
+
+class DatasetSource:
+    """A LeRobot v3.0 dataset on disk, read episode by episode for the viewer.
+
+    Args:
+        root: Dataset folder (holds ``meta/info.json``).
+    """
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        path = self.root / "meta" / "info.json"
+        try:
+            self.info: dict[str, Any] = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise DatasetError(
+                f"cannot read meta/info.json ({exc}); is this a LeRobot dataset?", file=path
+            ) from exc
+        self.fps = float(self.info.get("fps") or 30)
+        self.features: dict[str, dict[str, Any]] = self.info.get("features", {})
+
+    @cached_property
+    def tacdata_meta(self) -> dict[str, Any]:
+        """``meta/tacdata.json`` (empty for datasets not written by tacdata)."""
+        path = self.root / META_FILE
+        if not path.is_file():
+            return {}
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DatasetError(f"{META_FILE} is not valid JSON ({exc})", file=path) from exc
+
+    @cached_property
+    def layout(self) -> CanvasLayout | None:
+        """The canvas layout, when the dataset has one."""
+        canvas = self.tacdata_meta.get("canvas")
+        return CanvasLayout.from_dict(canvas) if canvas else None
+
+    @cached_property
+    def episodes(self) -> pl.DataFrame:
+        """``meta/episodes`` without the per-episode statistics, sorted by episode index."""
+        files = sorted((self.root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+        if not files:
+            raise DatasetError(
+                "no meta/episodes/*.parquet: the dataset is empty or was not finalised (LeRobot writes "
+                "the episode index only in finalize())",
+                file=self.root / "meta" / "episodes",
+            )
+        frames = [pl.read_parquet(f, columns=_episode_columns(f)) for f in files]
+        return pl.concat(frames, how="diagonal_relaxed").sort("episode_index")
+
+    def check_index(self, index: int) -> None:
+        """Raise unless ``index`` is an episode of the dataset."""
+        have = self.episodes["episode_index"].to_list()
+        if index not in have:
+            raise DatasetError(
+                f"episode {index} does not exist; the dataset has {len(have)} episodes "
+                f"(episode_index {min(have)}-{max(have)})",
+                file=self.root,
+            )
+
+    def episode_id(self, index: int) -> str:
+        """``episode_NNNNNN`` (the raw source id is in the metadata document)."""
+        return f"episode_{index:06d}"
+
+    def _row(self, index: int) -> dict[str, Any]:
+        self.check_index(index)
+        return self.episodes.filter(pl.col("episode_index") == index).row(0, named=True)
+
+    def _tacdata_episode(self, index: int) -> dict[str, Any]:
+        for ep in self.tacdata_meta.get("episodes", []):
+            if ep.get("episode_index") == index:
+                return ep
+        return {}
+
+    def frames(self, index: int) -> pl.DataFrame:
+        """The episode's rows of ``data/`` (numeric features), in frame order."""
+        row = self._row(index)
+        path = self.root / self.info["data_path"].format(
+            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+        )
+        try:
+            data = pl.read_parquet(path).filter(pl.col("episode_index") == index).sort("frame_index")
+        except (OSError, pl.exceptions.PolarsError) as exc:
+            raise DatasetError(f"cannot read the episode's data file ({exc})", file=path) from exc
+        if data.height != row["length"]:
+            raise DatasetError(
+                f"episode {index} has {data.height} rows in {path.name} but meta/episodes says "
+                f"{row['length']}; the dataset is inconsistent (run `tacdata check`)",
+                file=path,
+                episode=self.episode_id(index),
+            )
+        return data
+
+    def numeric_columns(self, data: pl.DataFrame) -> dict[str, dict[str, np.ndarray]]:
+        """Each numeric feature as ``{value name: (N,) array}`` (names from ``info.json``)."""
+        out: dict[str, dict[str, np.ndarray]] = {}
+        for key, ft in self.features.items():
+            if (
+                key in _BOOKKEEPING
+                or ft.get("dtype") in ("video", "image", "string")
+                or key not in data.columns
+            ):
+                continue
+            values = np.asarray(data[key].to_numpy(), dtype=np.float64).reshape(data.height, -1)
+            names = ft.get("names")
+            if isinstance(names, dict):  # LeRobot also allows {"motors": [...]}
+                names = next(iter(names.values()), None)
+            if not isinstance(names, list) or len(names) != values.shape[1]:
+                names = [str(i) for i in range(values.shape[1])]
+            out[key] = {str(n): values[:, i] for i, n in enumerate(names)}
+        return out
+
+    def video_keys(self) -> list[str]:
+        """Video features, canvas first."""
+        keys = [k for k, ft in self.features.items() if ft.get("dtype") == "video"]
+        canvas = self.tacdata_meta.get("canvas_key")
+        return sorted(keys, key=lambda k: k != canvas)
+
+    def video_entity(self, key: str) -> str:
+        """Entity path of a video feature: ``canvas``, ``visual/<view>`` or ``tactile/<view>``."""
+        described = self.tacdata_meta.get("video_features", {}).get(key, {})
+        kind = described.get("kind")
+        name = described.get("source") or key.removeprefix("observation.images.")
+        if kind == "canvas" or key == self.tacdata_meta.get("canvas_key"):
+            return CANVAS
+        if kind is None:
+            kind = "tactile" if "tactile" in key else "visual"
+        return f"{TACTILE if kind == 'tactile' else VISUAL}/{name}"
+
+    def log_episode(
+        self, rec: rr.RecordingStream, index: int, *, prefer: VideoMethod | None = None, phases: bool = True
+    ) -> EpisodeLog:
+        """Log one episode's videos, numeric features, documents and (optionally) phases."""
+        row = self._row(index)
+        data = self.frames(index)
+        n = data.height
+        clock = SampleTimes(
+            data["frame_index"].to_numpy().astype(np.int64), SampleTimes.regular(n, self.fps).time_ns
+        )
+        tasks = row.get("tasks") or []
+        log = EpisodeLog(
+            episode=self.episode_id(index), frames=n, fps=self.fps, instruction=str(tasks[0]) if tasks else ""
+        )
+        log.clock = clock
+        sources = {k: (cols, clock) for k, cols in self.numeric_columns(data).items()}
+        log.series += log_plots(rec, sources, DATASET_PLOTS, other_root=f"{PLOTS}/other")
+        for key in self.video_keys():
+            path = self.root / self.info["video_path"].format(
+                video_key=key,
+                chunk_index=row[f"videos/{key}/chunk_index"],
+                file_index=row[f"videos/{key}/file_index"],
+            )
+            segment = Segment(start_s=float(row[f"videos/{key}/from_timestamp"]), frames=n)
+            video = log_video(
+                rec,
+                self.video_entity(key),
+                path,
+                clock,
+                segment=segment,
+                prefer=prefer,
+                episode=log.episode,
+                stream=key,
+            )
+            log.videos.append(video)
+        if phases:
+            self._log_phases(rec, index, log)
+        self._log_metadata(rec, index, log)
+        return log
+
+    def _log_phases(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
+        """Phases come from the raw episode the dataset was ingested from, when it is still there.
+
+        The dataset's own tactile video is re-encoded (or a GOP-2 canvas) and would turn the
+        keyframe-artifact rule into noise; the raw HEVC streams carry the real keyframes.
+        """
+        source_root = self._tacdata_episode(index).get("source_root")
+        if not source_root or not Path(source_root).exists():
+            log.notes.append(
+                "phases: the raw source of this episode is not available, c_t and phases not logged"
+            )
+            return
+        from tacdata.sources import open_episodes
+        from tacdata.view.phases import log_phases
+
+        try:
+            reader = next(iter(open_episodes(Path(source_root))))
+        except (TacdataError, StopIteration) as exc:
+            log.notes.append(f"phases: cannot open the raw source {source_root} ({exc})")
+            return
+        log_phases(rec, reader, log)
+
+    def _log_metadata(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
+        ep = self._tacdata_episode(index)
+        described = self.tacdata_meta.get("video_features", {})
+        rows = [
+            [v.entity, v.codec, v.method.value, v.frames_in_file, described.get(key, {}).get("mode", "-")]
+            for key, v in zip(self.video_keys(), log.videos, strict=True)
+        ]
+        sections = {
+            "episode": f"- dataset: `{self.root}`\n- episode_index: {index}\n- frames: {log.frames} at "
+            f"{log.fps:g} Hz\n- source: `{ep.get('source_id', '?')}` in `{ep.get('source_root', '?')}`",
+            "videos": markdown_table(["entity", "codec", "logged as", "frames", "ingest mode"], rows),
+        }
+        if ep.get("alignment"):
+            sections["alignment report"] = "```json\n" + json.dumps(ep["alignment"], indent=1) + "\n```"
+        if ep.get("warnings"):
+            sections["ingest warnings"] = "\n".join(f"- {w}" for w in ep["warnings"])
+        if ep.get("files"):
+            sections["source files"] = "\n".join(f"- `{f.get('path', f)}`" for f in ep["files"])
+        if log.notes:
+            sections["notes"] = "\n".join(f"- {n}" for n in log.notes)
+        log_documents(
+            rec, title=f"{self.root.name} {log.episode}", instruction=log.instruction, sections=sections
+        )
+
+
+def _episode_columns(path: Path) -> list[str]:
+    """Columns of a meta/episodes file other than the (large) per-episode statistics."""
+    import pyarrow.parquet as pq
+
+    return [c for c in pq.read_schema(path).names if not c.startswith("stats/")]
