@@ -11,7 +11,7 @@ and text are JSON channels named after their ROS types. Files are written with `
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -21,7 +21,7 @@ from tacdata.errors import TacdataError
 from tacdata.synth.export_common import ImageMode, Outgoing, session_episodes
 from tacdata.synth.export_rosbag import ROS_TYPES, RosMessages, _framed, _with_metadata
 
-__all__ = ["export_mcap"]
+__all__ = ["export_mcap", "write_mcap"]
 
 _FOXGLOVE_TYPES = {"image": "RawImage", "jpeg": "CompressedImage", "video": "CompressedVideo"}
 
@@ -66,6 +66,18 @@ def export_mcap(
         _write(target, _with_metadata(ep, images), encoding, compression)
         written.append(target)
     return written
+
+
+def write_mcap(
+    target: Path,
+    messages: Iterable[Outgoing],
+    *,
+    encoding: Literal["ros2", "protobuf"] = "ros2",
+    compression: Literal["zstd", "lz4", "none"] = "zstd",
+) -> Path:
+    """Write any sequence of :class:`Outgoing` messages to a new MCAP file (tests build odd files)."""
+    _write(Path(target), iter(messages), encoding, compression)
+    return Path(target)
 
 
 def _write(target: Path, messages: Iterator[Outgoing], encoding: str, compression: str) -> None:

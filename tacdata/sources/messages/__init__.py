@@ -7,7 +7,7 @@ streams are topics, converting decoded messages to frames and table rows.
 
 from tacdata.sources.messages.episode import MessageEpisode
 from tacdata.sources.messages.markers import split_episodes
-from tacdata.sources.messages.options import SourceOptions, TimeSource, TruncatedPolicy
+from tacdata.sources.messages.options import SourceOptions, TimeSource, TruncatedPolicy, schema_source_options
 from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
 from tacdata.sources.messages.types import MessageKind, message_kind, normalize_type
 from tacdata.sources.messages.video import Packet
@@ -24,5 +24,6 @@ __all__ = [
     "TruncatedPolicy",
     "message_kind",
     "normalize_type",
+    "schema_source_options",
     "split_episodes",
 ]

@@ -24,7 +24,7 @@ from tacdata.sources.messages.fields import as_bytes, get, stamp_ns
 from tacdata.sources.messages.images import compressed_to_rgb, raw_to_rgb
 from tacdata.sources.messages.options import SourceOptions, TimeSource
 from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
-from tacdata.sources.messages.tables import TableBuilder
+from tacdata.sources.messages.tables import TableBuilder, select_field
 from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind, stream_kind
 from tacdata.sources.messages.video import REMUXABLE, Packet, PacketDecoder, codec_of, is_keyframe
 
@@ -220,7 +220,8 @@ class MessageEpisode:
                 ) from exc
             yield raw, msg, _pick_time(raw, msg, source)
 
-    def read_table(self, name: str) -> Table:
+    def read_table(self, name: str, *, field: str | None = None) -> Table:
+        """Read a numeric topic whole; ``field`` keeps one message field (``position``: joint names)."""
         info, kind = self._topic(name)
         if not kind.is_table:
             raise SourceError(
@@ -243,6 +244,11 @@ class MessageEpisode:
         table, backwards = builder.build(name, self._store.path)
         if backwards:
             self._notes.append(f"{name}: {backwards} rows out of time order, sorted by time")
+        if field is not None:
+            try:
+                return select_field(table, field)
+            except DecodeError as exc:
+                raise SourceError(exc.message, **self._context(name)) from exc
         return table
 
     def frame_times_ns(self, name: str) -> np.ndarray:

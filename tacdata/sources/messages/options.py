@@ -13,7 +13,7 @@ from typing import Any
 
 from tacdata.errors import SchemaError
 
-__all__ = ["SourceOptions", "TimeSource", "TruncatedPolicy"]
+__all__ = ["SourceOptions", "TimeSource", "TruncatedPolicy", "schema_source_options"]
 
 
 class TimeSource(enum.Enum):
@@ -111,3 +111,19 @@ def _enum(kind: type[enum.Enum], value: Any, key: str) -> Any:
 
 def _choices(kind: type[enum.Enum]) -> str:
     return ", ".join(str(m.value) for m in kind)
+
+
+def schema_source_options(schema: Any) -> dict[str, Any]:
+    """Reader options from a rig schema (``tacdata.schema.RigSchema``) for ``open_episodes``.
+
+    Merges ``source.options``, ``source.episode_marker`` and each stream's ``time_source``
+    (keyed by its topic). Pass the result as ``open_episodes(path, options=...)``.
+    """
+    source = schema.source
+    options: dict[str, Any] = dict(source.options)
+    if source.episode_marker:
+        options["episode_marker"] = source.episode_marker
+    options["time_sources"] = {
+        s.key: getattr(s.time_source, "value", s.time_source) for s in schema.streams.values()
+    }
+    return options

@@ -18,7 +18,7 @@ from tacdata.sources.base import Table
 from tacdata.sources.messages.fields import as_floats, get
 from tacdata.sources.messages.types import MessageKind
 
-__all__ = ["TableBuilder"]
+__all__ = ["TableBuilder", "select_field"]
 
 _JOINT_FIELDS = ("position", "velocity", "effort")
 
@@ -115,3 +115,23 @@ class TableBuilder:
             time_ns=times,
         )
         return table, backwards
+
+
+def select_field(table: Table, field: str) -> Table:
+    """The columns of one message field: ``position`` of a joint table gives ``j1``, ``j2``, ...
+
+    ``field/<name>`` columns are renamed ``<name>``; ``field`` and ``field[i]`` columns are kept.
+
+    Raises:
+        DecodeError: No column belongs to ``field``.
+    """
+    prefix = f"{field}/"
+    columns = {}
+    for name, values in table.columns.items():
+        if name.startswith(prefix):
+            columns[name[len(prefix) :]] = values
+        elif name == field or name.startswith(f"{field}["):
+            columns[name] = values
+    if not columns:
+        raise DecodeError(f"no column of field {field!r} (columns: {', '.join(table.columns)})")
+    return Table(name=table.name, path=table.path, columns=columns, time_ns=table.time_ns)
