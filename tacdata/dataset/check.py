@@ -1,0 +1,364 @@
+"""``tacdata check``: verify a LeRobot dataset, reporting each defect instead of crashing.
+
+Checks, in order: metadata readable and format v3.0; episode/frame counts agree across
+``info.json``, the episode table and the data files; frame indices and timestamps regular;
+every episode's decoded frame count per video feature equals its row count; stats present;
+the canvas layout (``meta/tacdata.json``) present and consistent with the canvas feature;
+and finally that ``LeRobotDataset`` itself loads it and decodes each episode's first and
+last frame.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tacdata.canvas import CanvasLayout
+from tacdata.dataset.meta import DatasetMeta, read_meta
+from tacdata.dataset.report import CheckReport
+from tacdata.errors import TacdataError
+
+__all__ = ["check_dataset"]
+
+_TS_TOL = 1e-4  # LeRobot's default tolerance_s
+
+
+def check_dataset(
+    root: Path, *, repo_id: str = "tacdata/check", decode: bool = True, load: bool = True
+) -> CheckReport:
+    """Check the dataset at ``root`` and return the findings (never raises on a bad dataset).
+
+    Args:
+        root: Dataset folder.
+        repo_id: Repo id passed to LeRobot (only used as a label offline).
+        decode: Decode every video to count frames (else count packets, faster).
+        load: Also open it with ``LeRobotDataset`` and decode episode boundaries.
+    """
+    report = CheckReport(root=Path(root))
+    try:
+        meta = read_meta(Path(root))
+    except TacdataError as exc:
+        report.error("meta", exc.message, file=exc.file)
+        return report
+    report.checked.append("meta")
+    report.summary.update(
+        {
+            "format": meta.version,
+            "episodes (info.json)": meta.info.get("total_episodes"),
+            "episodes (metadata)": len(meta.episodes),
+            "frames (info.json)": meta.info.get("total_frames"),
+            "fps": meta.info.get("fps"),
+            "video features": ", ".join(meta.video_keys) or "none",
+        }
+    )
+    if meta.version != "v3.0":
+        report.error(
+            "version",
+            f"codebase_version is {meta.version}; lerobot 0.4.4 reads only v3.0 (convert it with "
+            "`python -m lerobot.datasets.v30.convert_dataset_v21_to_v30`)",
+            file="meta/info.json",
+        )
+        _check_counts(meta, report)
+        _check_v2_files(meta, report)
+        return report
+    _check_counts(meta, report)
+    rows = _check_data(meta, report)
+    _check_videos(meta, report, rows, decode=decode)
+    _check_stats(meta, report)
+    _check_canvas(meta, report)
+    if load:
+        _check_load(meta, report, repo_id)
+    return report
+
+
+def _check_counts(meta: DatasetMeta, report: CheckReport) -> None:
+    report.checked.append("counts")
+    info, eps = meta.info, meta.episodes
+    total = info.get("total_episodes")
+    if total != len(eps):
+        report.error(
+            "counts",
+            f"info.json claims total_episodes={total} but the episode metadata holds {len(eps)}",
+            file="meta/info.json",
+        )
+    lengths = sum(int(e.get("length") or 0) for e in eps)
+    if info.get("total_frames") != lengths:
+        report.error(
+            "counts",
+            f"info.json claims total_frames={info.get('total_frames')} but the episodes' lengths "
+            f"sum to {lengths}",
+            file="meta/info.json",
+        )
+    split = (info.get("splits") or {}).get("train")
+    if split is not None and split != f"0:{len(eps)}":
+        report.error(
+            "counts", f"splits.train is {split!r} but there are {len(eps)} episodes", file="meta/info.json"
+        )
+    indices = [e.get("episode_index") for e in eps]
+    if indices != list(range(len(eps))):
+        report.error("counts", f"episode indices are not 0..{len(eps) - 1} in order: {indices[:10]}...")
+    if meta.version == "v3.0":
+        pos = 0
+        for e in eps:
+            if e.get("dataset_from_index") != pos:
+                report.error(
+                    "counts",
+                    f"dataset_from_index is {e.get('dataset_from_index')}, expected {pos}",
+                    episode=e.get("episode_index"),
+                )
+            pos = int(e.get("dataset_to_index") or pos)
+
+
+def _check_v2_files(meta: DatasetMeta, report: CheckReport) -> None:
+    report.checked.append("files")
+    chunks = int(meta.info.get("chunks_size") or 1000)
+    data_path = meta.info.get("data_path") or ""
+    video_path = meta.info.get("video_path") or ""
+    missing_data = []
+    missing_video: dict[str, list[int]] = defaultdict(list)
+    for e in meta.episodes:
+        i = int(e["episode_index"])
+        fmt = {"episode_chunk": i // chunks, "episode_index": i}
+        if data_path and not (meta.root / data_path.format(**fmt)).is_file():
+            missing_data.append(i)
+        for key in meta.video_keys:
+            if video_path and not (meta.root / video_path.format(video_key=key, **fmt)).is_file():
+                missing_video[key].append(i)
+    present = len(meta.episodes) - len(missing_data)
+    if missing_data:
+        report.error(
+            "files",
+            f"data files missing for {len(missing_data)} of {len(meta.episodes)} listed episodes "
+            f"(present: {present}; first missing: episode {missing_data[0]})",
+        )
+    for key, eps in missing_video.items():
+        report.error(
+            "files", f"video files missing for {len(eps)} listed episodes (first: {eps[0]})", feature=key
+        )
+
+
+def _check_data(meta: DatasetMeta, report: CheckReport) -> dict[int, int]:
+    """Rows per episode in the data files; checks frame indices and timestamps."""
+    import pyarrow.parquet as pq
+
+    report.checked.append("data")
+    rows: dict[int, int] = defaultdict(int)
+    paths = sorted((meta.root / "data").glob("*/*.parquet"))
+    if not paths:
+        report.error("data", "no data parquet files under data/")
+        return rows
+    fps = meta.fps or 1.0
+    expected_index = 0
+    for path in paths:
+        rel = str(path.relative_to(meta.root))
+        try:
+            table = pq.read_table(path, columns=["episode_index", "frame_index", "timestamp", "index"])
+        except Exception as exc:  # a writer that was never finalised leaves no footer
+            report.error("data", f"unreadable parquet ({exc}); was the writer finalised?", file=rel)
+            continue
+        ep = table.column("episode_index").to_numpy()
+        fi = table.column("frame_index").to_numpy()
+        ts = table.column("timestamp").to_numpy().astype(np.float64)
+        idx = table.column("index").to_numpy()
+        if len(idx) and (idx[0] != expected_index or np.any(np.diff(idx) != 1)):
+            report.error("data", f"global index is not contiguous from {expected_index}", file=rel)
+        expected_index = int(idx[-1]) + 1 if len(idx) else expected_index
+        for e in np.unique(ep):
+            sel = ep == e
+            n = int(sel.sum())
+            rows[int(e)] += n
+            if not np.array_equal(fi[sel], np.arange(n)):
+                report.error("timestamps", "frame_index is not 0..length-1", episode=int(e), file=rel)
+            bad = np.flatnonzero(np.abs(ts[sel] - fi[sel] / fps) > _TS_TOL)
+            if len(bad):
+                report.error(
+                    "timestamps",
+                    f"timestamp is not frame_index/fps at {len(bad)} rows "
+                    f"(first: frame {int(fi[sel][bad[0]])})",
+                    episode=int(e),
+                    file=rel,
+                )
+    for e in meta.episodes:
+        i = int(e["episode_index"])
+        if rows.get(i, 0) != int(e.get("length") or 0):
+            report.error(
+                "data", f"{rows.get(i, 0)} rows in data files but length {e.get('length')}", episode=i
+            )
+    extra = sorted(set(rows) - {int(e["episode_index"]) for e in meta.episodes})
+    if extra:
+        report.error("data", f"data files hold rows of episodes missing from the metadata: {extra[:10]}")
+    report.checked.append("timestamps")
+    return rows
+
+
+def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], *, decode: bool) -> None:
+    report.checked.append("videos")
+    video_path = meta.info.get("video_path") or ""
+    fps = meta.fps or 1.0
+    for key in meta.video_keys:
+        by_file: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for e in meta.episodes:
+            chunk, file = e.get(f"videos/{key}/chunk_index"), e.get(f"videos/{key}/file_index")
+            if chunk is None or file is None:
+                report.error(
+                    "videos", "episode has no video file reference", episode=e["episode_index"], feature=key
+                )
+                continue
+            by_file[video_path.format(video_key=key, chunk_index=chunk, file_index=file)].append(e)
+        shape = tuple(meta.features[key].get("shape") or ())
+        for rel, eps in sorted(by_file.items()):
+            path = meta.root / rel
+            if not path.is_file():
+                report.error(
+                    "videos",
+                    f"video file missing; {len(eps)} episode(s) reference it "
+                    f"(episodes {eps[0]['episode_index']}..{eps[-1]['episode_index']})",
+                    feature=key,
+                    file=rel,
+                )
+                continue
+            try:
+                times, size = _frame_times(path, decode=decode)
+            except Exception as exc:  # av raises a zoo of error types on broken files
+                report.error("videos", f"cannot decode ({type(exc).__name__}: {exc})", feature=key, file=rel)
+                continue
+            if shape and size not in (shape[:2], shape[1:]):
+                report.error(
+                    "videos",
+                    f"decoded size {size} does not match the feature shape {shape}",
+                    feature=key,
+                    file=rel,
+                )
+            half = 0.5 / fps
+            for e in eps:
+                lo = float(e[f"videos/{key}/from_timestamp"])
+                hi = float(e[f"videos/{key}/to_timestamp"])
+                got = int(np.count_nonzero((times >= lo - half) & (times < hi - half)))
+                want = int(e.get("length") or 0)
+                if got != want:
+                    report.error(
+                        "videos",
+                        f"{got} decoded frames in [{lo:.3f}, {hi:.3f}) s but {want} rows",
+                        episode=e["episode_index"],
+                        feature=key,
+                        file=rel,
+                    )
+
+
+def _frame_times(path: Path, *, decode: bool) -> tuple[np.ndarray, tuple[int, int]]:
+    import av
+
+    with av.open(str(path)) as c:
+        vs = c.streams.video[0]
+        vs.thread_type = "AUTO"
+        tb = float(vs.time_base)
+        size = (vs.codec_context.height, vs.codec_context.width)
+        if decode:
+            times = [f.pts * tb for f in c.decode(vs) if f.pts is not None]
+        else:
+            times = [p.pts * tb for p in c.demux(vs) if p.size and p.pts is not None]
+    return np.sort(np.asarray(times, dtype=np.float64)), size
+
+
+def _check_stats(meta: DatasetMeta, report: CheckReport) -> None:
+    report.checked.append("stats")
+    if meta.stats is None:
+        report.error("stats", "meta/stats.json is missing (needed for normalisation)")
+        return
+    for key, ft in meta.features.items():
+        if not isinstance(ft, dict) or ft.get("dtype") in ("string",):
+            continue
+        st = meta.stats.get(key)
+        if not isinstance(st, dict):
+            report.error("stats", "no statistics for this feature", feature=key)
+            continue
+        missing = [s for s in ("min", "max", "mean", "std", "count") if s not in st]
+        if missing:
+            report.error("stats", f"statistics lack {', '.join(missing)}", feature=key)
+            continue
+        if any(
+            not np.all(np.isfinite(np.asarray(st[s], dtype=float))) for s in ("min", "max", "mean", "std")
+        ):
+            report.error("stats", "statistics contain NaN or infinite values", feature=key)
+
+
+def _check_canvas(meta: DatasetMeta, report: CheckReport) -> None:
+    report.checked.append("canvas")
+    tac = meta.tacdata
+    if tac is None:
+        report.warn("canvas", "no meta/tacdata.json: not written by tacdata, so no canvas layout to check")
+        return
+    try:
+        layout = CanvasLayout.from_dict(tac["canvas"])
+    except (KeyError, TypeError, TacdataError) as exc:
+        report.error("canvas", f"canvas layout missing or invalid ({exc})", file="meta/tacdata.json")
+        return
+    key = tac.get("canvas_key", "observation.images.canvas")
+    ft = meta.features.get(key)
+    if ft is None:
+        report.error("canvas", "the canvas feature named in tacdata.json is not in info.json", feature=key)
+        return
+    shape = tuple(ft.get("shape") or ())
+    if shape[:2] != (layout.height, layout.width):
+        report.error(
+            "canvas",
+            f"feature shape {shape} does not match the {layout.height}x{layout.width} layout",
+            feature=key,
+        )
+    for name, vf in (tac.get("video_features") or {}).items():
+        if name not in meta.features:
+            report.error("canvas", "video feature listed in tacdata.json is not in info.json", feature=name)
+        elif vf.get("kind") == "tactile" and "tactile" not in name:
+            report.error(
+                "canvas", "tactile view feature name lacks 'tactile' (upstream loaders need it)", feature=name
+            )
+    n = len(tac.get("episodes") or [])
+    if n != len(meta.episodes):
+        report.error("canvas", f"tacdata.json records {n} episodes, the dataset has {len(meta.episodes)}")
+    report.summary["canvas"] = (
+        f"{layout.height}x{layout.width}, {len(layout.tiles)} tiles, seam x={layout.seam_x}"
+    )
+
+
+def _check_load(meta: DatasetMeta, report: CheckReport, repo_id: str) -> None:
+    report.checked.append("load")
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    try:
+        import datasets
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        datasets.disable_progress_bars()
+        ds = LeRobotDataset(repo_id, root=meta.root, video_backend="pyav")
+    except Exception as exc:  # LeRobot raises many unrelated types
+        why = f"{type(exc).__name__}: {_short(exc)}"
+        if type(exc).__name__ == "OfflineModeIsEnabled":
+            why = "files are missing locally, so it tried to download them from the Hub (offline)"
+        report.error("load", f"LeRobotDataset cannot load it ({why})")
+        return
+    if len(ds) != sum(int(e.get("length") or 0) for e in meta.episodes):
+        report.error(
+            "load", f"LeRobotDataset sees {len(ds)} frames, the episode table {meta.info.get('total_frames')}"
+        )
+    for e in meta.episodes:
+        lo, hi = int(e["dataset_from_index"]), int(e["dataset_to_index"])
+        for i in {lo, hi - 1}:
+            if not 0 <= i < len(ds):
+                continue
+            try:
+                ds[i]
+            except Exception as exc:  # decoding failures surface as assorted types
+                report.error(
+                    "load",
+                    f"frame {i - lo} does not load ({type(exc).__name__}: {_short(exc)})",
+                    episode=e["episode_index"],
+                )
+                break
+
+
+def _short(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else "")[:300]

@@ -1,0 +1,94 @@
+"""``tacdata info``: episodes, frames, tasks, features, canvas layout and alignment summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from tacdata.dataset.meta import read_meta
+
+__all__ = ["dataset_info", "format_info"]
+
+
+def dataset_info(root: Path) -> dict[str, Any]:
+    """A JSON-ready summary of a dataset (reads metadata only, decodes nothing).
+
+    Raises:
+        DatasetError: ``meta/info.json`` is missing or unreadable.
+    """
+    meta = read_meta(Path(root))
+    features = {
+        k: {"dtype": f.get("dtype"), "shape": list(f.get("shape") or []), "names": f.get("names")}
+        for k, f in meta.features.items()
+        if isinstance(f, dict)
+    }
+    info: dict[str, Any] = {
+        "root": str(meta.root),
+        "format": meta.version,
+        "robot_type": meta.info.get("robot_type"),
+        "fps": meta.info.get("fps"),
+        "episodes": len(meta.episodes),
+        "frames": sum(int(e.get("length") or 0) for e in meta.episodes),
+        "tasks": meta.tasks,
+        "features": features,
+    }
+    tac = meta.tacdata
+    if tac is not None:
+        info["tacdata_version"] = tac.get("tacdata_version")
+        info["canvas"] = tac.get("canvas")
+        info["canvas_key"] = tac.get("canvas_key")
+        info["video_features"] = tac.get("video_features")
+        info["schema"] = (tac.get("schema") or {}).get("name")
+        info["per_episode"] = [_episode_summary(e) for e in tac.get("episodes") or []]
+    return info
+
+
+def _episode_summary(ep: dict[str, Any]) -> dict[str, Any]:
+    streams = (ep.get("alignment") or {}).get("streams") or {}
+    return {
+        "episode_index": ep.get("episode_index"),
+        "source_id": ep.get("source_id"),
+        "length": ep.get("length"),
+        "task": ep.get("task"),
+        "held": sum(int(s.get("held") or 0) for s in streams.values()),
+        "dropped": sum(int(s.get("dropped") or 0) for s in streams.values()),
+        "max_offset_ms": max((float(s.get("max_offset_ms") or 0) for s in streams.values()), default=0.0),
+        "warnings": len(ep.get("warnings") or []),
+    }
+
+
+def format_info(info: dict[str, Any]) -> str:
+    """The summary as readable text."""
+    lines = [
+        f"dataset   {info['root']}",
+        f"format    {info['format']}  robot_type {info.get('robot_type')}  fps {info.get('fps')}",
+        f"episodes  {info['episodes']}  frames {info['frames']}",
+        "tasks     " + ("; ".join(info["tasks"]) or "none"),
+        "features",
+    ]
+    for key, f in info["features"].items():
+        lines.append(f"  {key:45s} {f['dtype']:8s} {tuple(f['shape'])}")
+    if info.get("canvas"):
+        c = info["canvas"]
+        lines.append(
+            f"canvas    {info.get('canvas_key')}: {c['height']}x{c['width']}, seam x={c.get('seam_x')}"
+        )
+        for t in c["tiles"]:
+            lines.append(
+                f"  {t['name']:30s} {t['kind']:8s} x={t['x']:<4d} y={t['y']:<4d} {t['w']}x{t['h']} {t['fit']}"
+            )
+    if info.get("video_features"):
+        lines.append("videos")
+        for key, v in info["video_features"].items():
+            lines.append(
+                f"  {key:45s} {v['kind']:8s} {v['codec']} crf={v.get('crf')} gop={v['gop']} {v['mode']}"
+            )
+    if info.get("per_episode"):
+        lines.append("alignment (per episode: held / dropped frames over all streams, max offset)")
+        for e in info["per_episode"]:
+            lines.append(
+                f"  {e['episode_index']:>4}  {e['source_id']}  {e['length']} frames  held {e['held']}  "
+                f"dropped {e['dropped']}  max {e['max_offset_ms']:.1f} ms"
+                + (f"  ({e['warnings']} warnings)" if e["warnings"] else "")
+            )
+    return "\n".join(lines)
