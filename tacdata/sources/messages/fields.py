@@ -42,11 +42,11 @@ def stamp_ns(msg: Any) -> int | None:
 def _time_ns(stamp: Any) -> int | None:
     if isinstance(stamp, int | np.integer):
         return int(stamp)
-    for sec_name, nsec_name in (("sec", "nanosec"), ("sec", "nsec"), ("seconds", "nanos"), ("secs", "nsecs")):
-        sec = get(stamp, sec_name)
-        if sec is not None:
-            return int(sec) * 1_000_000_000 + int(get(stamp, nsec_name) or 0)
-    return None
+    sec = next((v for n in ("sec", "seconds", "secs") if (v := get(stamp, n)) is not None), None)
+    if sec is None:
+        return None
+    nsec = next((v for n in ("nanosec", "nsec", "nanos", "nsecs") if (v := get(stamp, n)) is not None), 0)
+    return int(sec) * 1_000_000_000 + int(nsec or 0)
 
 
 def as_bytes(value: Any) -> bytes | memoryview:
