@@ -60,3 +60,30 @@ def blobs(values: pa.Array) -> list[bytes]:
 def scalars(values: pa.Array) -> np.ndarray:
     """``(N, K)`` float64 array from a ``list<double>`` scalar column."""
     return np.stack([np.asarray(v.values.to_numpy(zero_copy_only=False)) for v in values])
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A tacdata dataset of the first two plug episodes and the raw episodes it came from."""
+
+    root: Path
+    readers: list[EpisodeReader]
+
+
+@pytest.fixture(scope="session")
+def view_dataset(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Dataset:
+    """Two plug episodes ingested with per-view features, tactile streams copied (HEVC)."""
+    ingest_mod = pytest.importorskip("tacdata.ingest")
+    from tacdata.schema import default_schema
+
+    readers = list(open_episodes(plug_session))[:2]
+    out = tmp_path_factory.mktemp("view dataset") / "ds"
+    ingest_mod.ingest(
+        [r.root for r in readers],
+        schema=default_schema(),
+        out=out,
+        view_features=True,
+        tactile_mode=ingest_mod.TactileMode.COPY,
+        workers=2,
+    )
+    return Dataset(out, readers)
