@@ -35,6 +35,7 @@ def export_mcap(
     split: bool = False,
     marker: Literal["bool", "string"] = "bool",
     compression: Literal["zstd", "lz4", "none"] = "zstd",
+    chunk_size: int = 1024 * 1024,
 ) -> list[Path]:
     """Write the folder session under ``session`` as MCAP files under ``out``; return the files.
 
@@ -46,6 +47,7 @@ def export_mcap(
         split: One file for the whole session, episodes delimited by ``/episode`` markers.
         marker: Marker message type when ``split``.
         compression: Chunk compression.
+        chunk_size: Target chunk size in bytes (smaller chunks: finer recovery of a cut file).
     """
     episodes = session_episodes(Path(session))
     out = Path(out)
@@ -57,13 +59,13 @@ def export_mcap(
             for ep in episodes:
                 yield from _framed(ep, images, marker)
 
-        _write(target, all_messages(), encoding, compression)
+        _write(target, all_messages(), encoding, compression, chunk_size)
         return [target]
     written = []
     for ep in episodes:
         target = out / f"{ep.episode_id}.mcap"
         target.parent.mkdir(parents=True, exist_ok=True)
-        _write(target, _with_metadata(ep, images), encoding, compression)
+        _write(target, _with_metadata(ep, images), encoding, compression, chunk_size)
         written.append(target)
     return written
 
@@ -74,13 +76,16 @@ def write_mcap(
     *,
     encoding: Literal["ros2", "protobuf"] = "ros2",
     compression: Literal["zstd", "lz4", "none"] = "zstd",
+    chunk_size: int = 1024 * 1024,
 ) -> Path:
     """Write any sequence of :class:`Outgoing` messages to a new MCAP file (tests build odd files)."""
-    _write(Path(target), iter(messages), encoding, compression)
+    _write(Path(target), iter(messages), encoding, compression, chunk_size)
     return Path(target)
 
 
-def _write(target: Path, messages: Iterator[Outgoing], encoding: str, compression: str) -> None:
+def _write(
+    target: Path, messages: Iterator[Outgoing], encoding: str, compression: str, chunk_size: int
+) -> None:
     from mcap.writer import CompressionType, Writer
 
     if target.exists():
@@ -88,7 +93,7 @@ def _write(target: Path, messages: Iterator[Outgoing], encoding: str, compressio
     channel = _RosChannels() if encoding == "ros2" else _FoxgloveChannels()
     tmp = target.with_name(target.name + ".partial")
     with tmp.open("wb") as f:
-        writer = Writer(f, compression=CompressionType[compression.upper()])
+        writer = Writer(f, compression=CompressionType[compression.upper()], chunk_size=chunk_size)
         writer.start(profile="ros2" if encoding == "ros2" else "", library="tacdata.synth.export_mcap")
         channels: dict[str, int] = {}
         for item in messages:
