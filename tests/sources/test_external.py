@@ -43,6 +43,8 @@ def test_conformance_suite_is_complete(external: Path) -> None:
 
 
 #: ROS 1 and ROS 2 bags: relative path -> total messages, or the start of the expected error.
+_SERIALIZATION = "cannot open ROS 2 bag (ReaderError: Serialization"
+_R2 = "ros2-rosbag2/rosbag2_py/test/resources"
 BAGS: dict[str, int | str] = {
     "rosbag.js/fixtures/example.bag": 8647,
     "rosbag.js/fixtures/example-bz2.bag": 8647,
@@ -64,10 +66,10 @@ BAGS: dict[str, int | str] = {
     "ros2-rosbag2/rosbag2_py/test/resources/sqlite3/convert_b": 75,
     "ros2-rosbag2/rosbag2_transport/test/resources/mcap/test_bag_for_seek": 5,
     "ros2-rosbag2/rosbag2_tests/resources/sqlite3/bag_with_topics_and_service_events": 10,
-    "ros2-rosbag2/rosbag2_py/test/resources/sqlite3/reindex_test_bags/multiple_files/multiple_files_1.db3": 1324,
+    f"{_R2}/sqlite3/reindex_test_bags/multiple_files/multiple_files_1.db3": 1324,
     "ros2-rosbag2/rosbag2_cpp/test/rosbag2_cpp/bags/topics_and_services.db3": 13,
-    "ros2-rosbag2/rosbag2_tests/resources/mcap/wrong_rmw_test": "cannot open ROS 2 bag (ReaderError: Serialization",
-    "ros2-rosbag2/rosbag2_tests/resources/sqlite3/wrong_rmw_test": "cannot open ROS 2 bag (ReaderError: Serialization",
+    "ros2-rosbag2/rosbag2_tests/resources/mcap/wrong_rmw_test": _SERIALIZATION,
+    "ros2-rosbag2/rosbag2_tests/resources/sqlite3/wrong_rmw_test": _SERIALIZATION,
 }
 
 
