@@ -25,7 +25,7 @@ from tacdata.ingest.frames import FrameCursor
 from tacdata.ingest.numeric import read_numeric
 from tacdata.ingest.options import IngestOptions, TactileMode, VideoFeature, VideoKind
 from tacdata.ingest.remux import CONTAINER_SUFFIXES, can_remux, remux
-from tacdata.ingest.stats import VideoStats
+from tacdata.ingest.stats import VideoSampler
 from tacdata.schema import RigSchema, ViewSpec
 from tacdata.sources.base import EpisodeReader, StreamInfo
 from tacdata.video.decode import count_frames
@@ -53,7 +53,7 @@ class StagedVideo:
     mode: str
     width: int
     height: int
-    stats: dict[str, np.ndarray] = field(repr=False)
+    samples: Path
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,12 @@ class StagedEpisode:
             staged = pickle.loads(path.read_bytes())
         except (pickle.UnpicklingError, EOFError, AttributeError, TypeError):
             return None
-        if not isinstance(staged, StagedEpisode) or not all(v.path.is_file() for v in staged.videos.values()):
+        files = (
+            [p for v in staged.videos.values() for p in (v.path, v.samples)]
+            if isinstance(staged, StagedEpisode)
+            else []
+        )
+        if not isinstance(staged, StagedEpisode) or not all(p.is_file() for p in files):
             return None
         return staged
 
@@ -184,7 +189,7 @@ def _stage(
             warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
     layout = schema.canvas_layout
     canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8)
-    stats = {f.key: VideoStats(n) for f in features}
+    stats = {f.key: VideoSampler(n) for f in features}
     encoders: dict[str, VideoEncoder] = {}
     cursors = {
         v.name: FrameCursor(
@@ -243,7 +248,8 @@ def _stage(
                 file=path,
             )
         h, w = stats[f.key].shape
-        videos[f.key] = StagedVideo(f.key, path, n, mode, w, h, stats[f.key].finish())
+        samples = stats[f.key].save(folder / f"{_safe(f.key)}.stats.npy")
+        videos[f.key] = StagedVideo(f.key, path, n, mode, w, h, samples)
     staged = StagedEpisode(
         source_id=episode,
         source_root=str(Path(reader.root).resolve()),

@@ -371,7 +371,7 @@ def _run(
     import multiprocessing as mp
 
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["tacdata.ingest.episode", "lerobot.datasets.compute_stats"])
+    ctx.set_forkserver_preload(["tacdata.ingest.episode"])
     q = ctx.Queue()
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(q,)

@@ -1,25 +1,48 @@
-"""Per-episode video statistics computed as LeRobot computes them, from frames as they pass."""
+"""Per-episode video statistics as LeRobot computes them, from frames as they pass.
+
+LeRobot samples ``sample_indices(T)`` frames, downsamples each to about 150 px
+(``auto_downsample_height_width``) and reduces over frames and pixels, normalised to
+``[0, 1]`` with shape ``(3, 1, 1)``. Workers only keep that sample (no lerobot import, which
+costs seconds per process); the writer reduces it with LeRobot's own ``get_feature_stats``.
+The two sampling helpers are mirrored here and tested against LeRobot's.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-__all__ = ["VideoStats"]
+__all__ = ["VideoSampler", "reduce_video_stats", "sample_indices"]
 
 
-class VideoStats:
-    """Collect LeRobot's sample of an episode's frames and reduce it to per-channel stats.
+def _estimate_num_samples(
+    n: int, min_samples: int = 100, max_samples: int = 10_000, power: float = 0.75
+) -> int:
+    if n < min_samples:
+        min_samples = n
+    return max(min_samples, min(int(n**power), max_samples))
 
-    LeRobot samples ``sample_indices(T)`` frames, downsamples each to about 150 px
-    (``auto_downsample_height_width``) and reduces over frames and pixels, normalised to
-    ``[0, 1]`` with shape ``(3, 1, 1)``. Only the sampled, downsampled frames are kept.
-    """
+
+def sample_indices(n: int) -> list[int]:
+    """Frames LeRobot samples for the stats of an ``n``-frame episode."""
+    return np.round(np.linspace(0, n - 1, _estimate_num_samples(n))).astype(int).tolist()
+
+
+def _downsample(chw: np.ndarray, target: int = 150, threshold: int = 300) -> np.ndarray:
+    _, h, w = chw.shape
+    if max(w, h) < threshold:
+        return chw
+    factor = int(w / target) if w > h else int(h / target)
+    return chw[:, ::factor, ::factor]
+
+
+class VideoSampler:
+    """Keep LeRobot's stats sample of an episode's frames (``(S, 3, h, w)`` uint8)."""
 
     def __init__(self, frames: int) -> None:
-        from lerobot.datasets.compute_stats import sample_indices
-
-        self._wanted = {int(i): k for k, i in enumerate(sample_indices(frames))} if frames else {}
-        self._samples: np.ndarray | None = None
+        self._wanted = {i: k for k, i in enumerate(sample_indices(frames))} if frames else {}
+        self.samples: np.ndarray | None = None
         self.shape: tuple[int, int] = (0, 0)
 
     def add(self, t: int, image: np.ndarray) -> None:
@@ -29,20 +52,20 @@ class VideoStats:
         slot = self._wanted.get(t)
         if slot is None:
             return
-        from lerobot.datasets.compute_stats import auto_downsample_height_width
+        chw = _downsample(image.transpose(2, 0, 1))
+        if self.samples is None:
+            self.samples = np.empty((len(self._wanted), *chw.shape), dtype=np.uint8)
+        self.samples[slot] = chw
 
-        chw = auto_downsample_height_width(np.ascontiguousarray(image.transpose(2, 0, 1)))
-        if self._samples is None:
-            self._samples = np.empty((len(self._wanted), *chw.shape), dtype=np.uint8)
-        self._samples[slot] = chw
+    def save(self, path: Path) -> Path:
+        """Write the sample as ``.npy``."""
+        np.save(path, self.samples if self.samples is not None else np.zeros((0, 3, 1, 1), np.uint8))
+        return path
 
-    def finish(self) -> dict[str, np.ndarray]:
-        """LeRobot's ``compute_episode_stats`` entry for this video feature."""
-        from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
 
-        if self._samples is None:
-            return {}
-        stats = get_feature_stats(
-            self._samples, axis=(0, 2, 3), keepdims=True, quantile_list=DEFAULT_QUANTILES
-        )
-        return {k: v if k == "count" else np.squeeze(v / 255.0, axis=0) for k, v in stats.items()}
+def reduce_video_stats(samples: np.ndarray) -> dict[str, np.ndarray]:
+    """LeRobot's ``compute_episode_stats`` entry for a video feature, from its sample."""
+    from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+
+    stats = get_feature_stats(samples, axis=(0, 2, 3), keepdims=True, quantile_list=DEFAULT_QUANTILES)
+    return {k: v if k == "count" else np.squeeze(v / 255.0, axis=0) for k, v in stats.items()}

@@ -21,6 +21,7 @@ from tacdata.canvas import META_FILE
 from tacdata.errors import DatasetError
 from tacdata.ingest.episode import StagedEpisode
 from tacdata.ingest.options import VideoFeature
+from tacdata.ingest.stats import reduce_video_stats
 from tacdata.schema import RigSchema
 
 __all__ = ["DatasetWriter", "lerobot_features", "read_tacdata_meta"]
@@ -171,7 +172,7 @@ class DatasetWriter:
         numeric = {k: v for k, v in ds.features.items() if v["dtype"] not in ("video", "image")}
         stats = compute_episode_stats({k: buffer[k] for k in numeric}, numeric)
         for key, video in staged.videos.items():
-            stats[key] = video.stats
+            stats[key] = reduce_video_stats(np.load(video.samples))
         metadata = ds._save_episode_data(buffer)
         for key in ds.meta.video_keys:
             metadata.update(self._save_video(key, ep, staged.videos[key].path))
