@@ -19,28 +19,16 @@ import rerun as rr
 
 from tacdata.canvas import META_FILE, CanvasLayout
 from tacdata.errors import DatasetError, TacdataError
+from tacdata.schema import RigSchema, schema_from_dict
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
-from tacdata.view.series import PlotSpec, log_plots
+from tacdata.view.plots import dataset_plots
+from tacdata.view.series import log_plots
 from tacdata.view.timeline import SampleTimes
 from tacdata.view.video import Segment, VideoMethod, log_video
 
-__all__ = ["DATASET_PLOTS", "DatasetSource"]
+__all__ = ["DatasetSource"]
 
-_J = tuple(f"j{i}" for i in range(1, 8))
-_R = tuple(f"r{i}" for i in range(1, 7))
-#: Plots of the Flexiv features (tacdata's default schema stores gripper widths in metres).
-DATASET_PLOTS: tuple[PlotSpec, ...] = (
-    PlotSpec("observation.state", ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
-    PlotSpec("action", ("gripper",), f"{PLOTS}/gripper/action_mm", 1000.0, ("action (mm)",)),
-    PlotSpec("actions.eef_pose", ("gripper",), f"{PLOTS}/gripper/command_mm", 1000.0, ("command (mm)",)),
-    PlotSpec("observation.state", _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
-    PlotSpec("action", _J, f"{PLOTS}/joints/action", names=tuple(f"{j} action (rad)" for j in _J)),
-    PlotSpec("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
-    PlotSpec("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
-    PlotSpec("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
-    PlotSpec("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
-)
 _BOOKKEEPING = frozenset({"timestamp", "frame_index", "episode_index", "index", "task_index"})
 
 
@@ -79,6 +67,12 @@ class DatasetSource:
         """The canvas layout, when the dataset has one."""
         canvas = self.tacdata_meta.get("canvas")
         return CanvasLayout.from_dict(canvas) if canvas else None
+
+    @cached_property
+    def schema(self) -> RigSchema | None:
+        """The rig schema the dataset was ingested with (``None`` for other datasets)."""
+        doc = self.tacdata_meta.get("schema")
+        return schema_from_dict(doc, file=self.root / META_FILE) if doc else None
 
     @cached_property
     def episodes(self) -> pl.DataFrame:
@@ -188,7 +182,8 @@ class DatasetSource:
         )
         log.clock = clock
         sources = {k: (cols, clock) for k, cols in self.numeric_columns(data).items()}
-        log.series += log_plots(rec, sources, DATASET_PLOTS, other_root=f"{PLOTS}/other")
+        specs = dataset_plots(self.schema) if self.schema is not None else []
+        log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other")
         for key in self.video_keys():
             path = self.root / self.info["video_path"].format(
                 video_key=key,
@@ -232,7 +227,7 @@ class DatasetSource:
         except (TacdataError, StopIteration) as exc:
             log.notes.append(f"phases: cannot open the raw source {source_root} ({exc})")
             return
-        log_phases(rec, reader, log)
+        log_phases(rec, reader, log, schema=self.schema)
 
     def _log_metadata(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
         ep = self._tacdata_episode(index)

@@ -21,6 +21,7 @@ from tacdata.view.video import VideoMethod
 
 if TYPE_CHECKING:
     from tacdata.canvas import CanvasLayout
+    from tacdata.schema import RigSchema
     from tacdata.sources.base import EpisodeReader
     from tacdata.view.dataset import DatasetSource
 
@@ -44,6 +45,7 @@ def view(
     spawn: bool = False,
     prefer: VideoMethod | None = None,
     phases: bool = True,
+    schema: RigSchema | None = None,
     grpc_port: int = _DEFAULT_GRPC_PORT,
     web_port: int | None = None,
     progress: Callable[[EpisodeLog], None] | None = None,
@@ -60,7 +62,9 @@ def view(
             caller keeps the process alive).
         spawn: Start a native viewer and stream to it (the default when nothing is chosen).
         prefer: Force a video method where possible (``image`` is for benchmarks).
-        phases: Log the phase analysis (``c_t``, phases) when ``tacdata.phases`` is present.
+        phases: Log the phase analysis (tactile activity ``c_t``, keyframe drops, phases).
+        schema: Rig schema of a raw source (clock, gripper, features, view names); default
+            the shipped Flexiv + InTac folder schema. Datasets use the schema stored with them.
         grpc_port: Port of the spawned or served gRPC server.
         web_port: Port of the web viewer (``serve`` only; rerun's default when ``None``).
         progress: Called after each episode is logged.
@@ -78,7 +82,9 @@ def view(
     sink = _Sink(save=save, serve=serve, grpc_port=grpc_port, web_port=web_port)
     logs: list[EpisodeLog] = []
     with sink:
-        for episode_id, log_one in _episode_loggers(source, wanted, prefer=prefer, phases=phases):
+        for episode_id, log_one in _episode_loggers(
+            source, wanted, prefer=prefer, phases=phases, schema=schema
+        ):
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{source.name}/{episode_id}")
             sink.attach(rec)
             rec.send_recording_name(episode_id)
@@ -93,7 +99,7 @@ def view(
 
 
 def _episode_loggers(
-    source: Path, wanted: list[int], *, prefer: VideoMethod | None, phases: bool
+    source: Path, wanted: list[int], *, prefer: VideoMethod | None, phases: bool, schema: RigSchema | None
 ) -> Iterator[tuple[str, _Logger]]:
     """``(episode id, log function)`` for each wanted episode of a raw session or dataset."""
     if is_dataset(source):
@@ -117,21 +123,23 @@ def _episode_loggers(
             )
     for index in wanted:
         reader = readers[index]
-        yield reader.episode_id, _bind_raw(reader, prefer, phases)
+        yield reader.episode_id, _bind_raw(reader, prefer, phases, schema)
 
 
 _Logger = Callable[[rr.RecordingStream], tuple[EpisodeLog, "CanvasLayout | None"]]
 
 
-def _bind_raw(reader: EpisodeReader, prefer: VideoMethod | None, phases: bool) -> _Logger:
+def _bind_raw(
+    reader: EpisodeReader, prefer: VideoMethod | None, phases: bool, schema: RigSchema | None
+) -> _Logger:
     from tacdata.view.raw import log_raw_episode
 
     def run(rec: rr.RecordingStream) -> tuple[EpisodeLog, CanvasLayout | None]:
-        log = log_raw_episode(rec, reader, prefer=prefer)
+        log = log_raw_episode(rec, reader, schema=schema, prefer=prefer)
         if phases:
             from tacdata.view.phases import log_phases
 
-            log_phases(rec, reader, log)
+            log_phases(rec, reader, log, schema=schema)
         return log, None
 
     return run

@@ -11,7 +11,7 @@ import rerun as rr
 
 from tacdata.errors import TacdataError
 from tacdata.phases import EpisodeAnalysis, PhaseOptions, analyse_episode
-from tacdata.schema import default_schema
+from tacdata.schema import RigSchema, default_schema
 from tacdata.sources.base import EpisodeReader, StreamKind
 from tacdata.view.episode import EPISODE_PHASE_LOG, PLOTS, EpisodeLog
 from tacdata.view.series import log_points, log_series, log_strip
@@ -34,9 +34,14 @@ C_T_DROPPED = f"{PLOTS}/tactile/keyframe_dropped"
 PHASE_STRIP = f"{PLOTS}/phase"
 
 
-def log_phases(rec: rr.RecordingStream, reader: EpisodeReader, log: EpisodeLog) -> bool:
+def log_phases(
+    rec: rr.RecordingStream, reader: EpisodeReader, log: EpisodeLog, *, schema: RigSchema | None = None
+) -> bool:
     """Run the phase analysis on a raw episode and log it; ``False`` (with a note) when it cannot run."""
-    schema = default_schema()
+    schema = schema or default_schema()
+    if schema.gripper_spec is None:
+        log.notes.append(f"phases: schema {schema.name!r} has no gripper, c_t and phases not logged")
+        return False
     have = {s.name for s in reader.streams() if s.kind is StreamKind.TACTILE}
     tactile = [s for s in schema.tactile_streams if s in have] or sorted(have)
     if not tactile:

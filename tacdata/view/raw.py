@@ -7,66 +7,63 @@ clock is reported in the episode's metadata document.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
 from tacdata.errors import SourceError
+from tacdata.schema import RigSchema, default_schema
 from tacdata.sources.base import EpisodeReader, StreamInfo, StreamKind, Table
 from tacdata.video.decode import count_frames
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import PLOTS, TACTILE, VISUAL, EpisodeLog
+from tacdata.view.plots import raw_plots
 from tacdata.view.series import PlotSpec, log_plots
 from tacdata.view.timeline import SampleTimes, nearest_ticks
-from tacdata.view.video import VideoLog, VideoMethod, log_images, log_video
+from tacdata.view.video import VideoLog, VideoMethod, log_images, log_packets, log_video
 
-__all__ = ["CONTROL_TABLE", "RAW_PLOTS", "log_raw_episode"]
-
-#: The table whose rows define the control clock (DESIGN.md: measured state at 30 Hz).
-CONTROL_TABLE = "observation.state.joint_position"
+__all__ = ["log_raw_episode"]
 _VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v")
-
-
-_J = tuple(f"j{i}" for i in range(1, 8))
-_R = tuple(f"r{i}" for i in range(1, 7))
-#: The Flexiv + InTac layout: state gripper is a width in metres, the action CSV's
-#: ``gripper.pos`` is normalised 0..1 of a 0.1 m stroke (upstream multiplies by 0.1).
-RAW_PLOTS: tuple[PlotSpec, ...] = (
-    PlotSpec(CONTROL_TABLE, ("gripper",), f"{PLOTS}/gripper/width_mm", 1000.0, ("width (mm)",)),
-    PlotSpec("actions.eef_pose", ("gripper.pos",), f"{PLOTS}/gripper/command_mm", 100.0, ("command (mm)",)),
-    PlotSpec(CONTROL_TABLE, _J, f"{PLOTS}/joints/position", names=tuple(f"{j} (rad)" for j in _J)),
-    PlotSpec("observation.state.eef_pose", ("x", "y", "z"), f"{PLOTS}/eef/position"),
-    PlotSpec("actions.eef_pose", ("tcp.x", "tcp.y", "tcp.z"), f"{PLOTS}/eef/command"),
-    PlotSpec("observation.state.eef_pose", _R, f"{PLOTS}/eef/rotation"),
-    PlotSpec("actions.eef_pose", tuple(f"tcp.{r}" for r in _R), f"{PLOTS}/eef/rotation_command"),
-)
 
 
 def log_raw_episode(
     rec: rr.RecordingStream,
     reader: EpisodeReader,
     *,
+    schema: RigSchema | None = None,
     prefer: VideoMethod | None = None,
-    plots: tuple[PlotSpec, ...] = RAW_PLOTS,
 ) -> EpisodeLog:
-    """Log every stream of ``reader`` on ``rec`` and return what was logged."""
+    """Log every stream of ``reader`` on ``rec`` and return what was logged.
+
+    Args:
+        rec: The recording (one per episode).
+        reader: The episode.
+        schema: The rig schema: which table is the control clock, the gripper, the features
+            to plot and the view names (default: the shipped Flexiv + InTac folder schema).
+        prefer: Force a video method where possible.
+    """
+    schema = schema or default_schema()
     meta = reader.metadata()
     streams = reader.streams()
     tables = {s.name: reader.read_table(s.name) for s in streams if s.kind is StreamKind.TABLE}
-    control_ns, fps = _control_clock(tables, meta, reader.episode_id)
+    clock = schema.streams[schema.clock.stream].key if schema.clock.stream in schema.streams else None
+    control_ns, fps = _control_clock(tables, clock, meta, reader.episode_id)
     t0 = int(control_ns[0]) if control_ns is not None else 0
     frames = len(control_ns) if control_ns is not None else 0
     log = EpisodeLog(episode=reader.episode_id, frames=frames, fps=fps, instruction=_instruction(meta))
     if control_ns is not None:
         log.clock = SampleTimes(np.arange(frames, dtype=np.int64), control_ns.astype(np.int64) - t0)
-    for entity in _log_tables(rec, tables, control_ns, t0, fps, plots):
-        log.series.append(entity)
+    log.series += _log_tables(rec, tables, control_ns, t0, fps, raw_plots(schema))
+    names = {spec.key: spec.name for spec in schema.streams.values()}
     rows = []
     for info in streams:
         if info.kind is StreamKind.TABLE:
             continue
-        video, row = _log_stream(rec, reader, info, control_ns, t0, fps, prefer)
+        root = TACTILE if info.kind is StreamKind.TACTILE else VISUAL
+        entity = f"{root}/{names.get(info.name, info.name.strip('/'))}"
+        video, row = _log_stream(rec, reader, info, entity, control_ns, t0, fps, prefer)
         log.videos.append(video)
         rows.append(row)
         if video.samples != video.frames_in_file:
@@ -85,9 +82,11 @@ def _instruction(meta: dict) -> str:
     return ""
 
 
-def _control_clock(tables: dict[str, Table], meta: dict, episode: str) -> tuple[np.ndarray | None, float]:
+def _control_clock(
+    tables: dict[str, Table], control: str | None, meta: dict, episode: str
+) -> tuple[np.ndarray | None, float]:
     """Row times of the control table (or the first timed table) and the control rate."""
-    ordered = sorted(tables.values(), key=lambda t: t.name != CONTROL_TABLE)
+    ordered = sorted(tables.values(), key=lambda t: t.name != control)
     clock = next((t.time_ns for t in ordered if t.time_ns is not None and len(t.time_ns)), None)
     fps = meta.get("fps")
     if not isinstance(fps, int | float) or fps <= 0:
@@ -100,7 +99,7 @@ def _control_clock(tables: dict[str, Table], meta: dict, episode: str) -> tuple[
         clock = SampleTimes.regular(n, fps).time_ns
     if clock is not None and np.any(np.diff(clock) < 0):
         raise SourceError(
-            "control table times go backwards; sort the rows by time", episode=episode, stream=CONTROL_TABLE
+            "control table times go backwards; sort the rows by time", episode=episode, stream=control
         )
     return clock, float(fps)
 
@@ -128,12 +127,12 @@ def _log_stream(
     rec: rr.RecordingStream,
     reader: EpisodeReader,
     info: StreamInfo,
+    entity: str,
     control_ns: np.ndarray | None,
     t0: int,
     fps: float,
     prefer: VideoMethod | None,
 ) -> tuple[VideoLog, list[str]]:
-    entity = f"{TACTILE if info.kind is StreamKind.TACTILE else VISUAL}/{info.name}"
     frame_ns = reader.frame_times_ns(info.name)
     path = Path(info.path)
     if frame_ns is None:
@@ -149,11 +148,36 @@ def _log_stream(
         video = log_video(
             rec, entity, path, times, prefer=prefer, episode=reader.episode_id, stream=info.name
         )
-    else:  # not a file rerun can read: decode through the reader
-        images = (f.image for f in reader.iter_frames(info.name))
-        n = log_images(rec, entity, images, times)
-        video = VideoLog(entity, VideoMethod.IMAGE, info.codec or "?", n, n)
+    else:  # packets from the reader (MCAP, bags), or frames decoded through it
+        video = _log_from_reader(rec, reader, info, entity, times, prefer)
     return video, _alignment_row(info.name, video, times, frame_ns, control_ns, t0)
+
+
+def _log_from_reader(
+    rec: rr.RecordingStream,
+    reader: EpisodeReader,
+    info: StreamInfo,
+    entity: str,
+    times: SampleTimes,
+    prefer: VideoMethod | None,
+) -> VideoLog:
+    """Video packets where the reader has them (``iter_packets``, H.264/H.265), else decoded frames."""
+    packets = getattr(reader, "iter_packets", None)
+    if packets is not None and prefer in (None, VideoMethod.STREAM):
+        stream = iter(packets(info.name))
+        try:
+            first = next(stream)
+        except SourceError:  # images, or a codec that is not H.264/H.265
+            first = None
+        except StopIteration:
+            return VideoLog(entity, VideoMethod.STREAM, info.codec or "?", 0, 0)
+        if first is not None:
+            samples = (p.data for p in itertools.chain([first], stream))
+            n = log_packets(rec, entity, first.codec, samples, times)
+            return VideoLog(entity, VideoMethod.STREAM, first.codec, n, info.frames or n)
+    images = (f.image for f in reader.iter_frames(info.name))
+    n = log_images(rec, entity, images, times)
+    return VideoLog(entity, VideoMethod.IMAGE, info.codec or "?", n, info.frames or n)
 
 
 def _alignment_row(

@@ -21,14 +21,14 @@ class PlotSpec:
         source: Table (raw stream) or feature (dataset) name.
         columns: Columns plotted, one series each.
         entity: Entity path of the plot.
-        scale: Factor from stored to displayed units.
+        scale: Factor from stored to displayed units (one per column, or one for all).
         names: Series names in the legend (default: the column names).
     """
 
     source: str
     columns: tuple[str, ...]
     entity: str
-    scale: float = 1.0
+    scale: float | tuple[float, ...] = 1.0
     names: tuple[str, ...] | None = None
 
 
@@ -54,14 +54,15 @@ def log_plots(
         if not all(c in columns for c in spec.columns):
             continue
         values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in spec.columns], axis=1)
-        log_series(rec, spec.entity, values * spec.scale, times, names=spec.names or spec.columns)
+        scale = np.asarray(spec.scale, dtype=np.float64)
+        log_series(rec, spec.entity, values * scale, times, names=spec.names or spec.columns)
         used[spec.source].update(spec.columns)
         logged.append(spec.entity)
     for name, (columns, times) in sources.items():
         rest = [c for c in columns if c not in used[name] and c not in _NOT_LEFTOVER]
         if not rest:
             continue
-        entity = f"{other_root}/{name}"
+        entity = f"{other_root}/{name.strip('/')}"
         values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in rest], axis=1)
         log_series(rec, entity, values, times, names=rest)
         logged.append(entity)

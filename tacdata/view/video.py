@@ -31,6 +31,7 @@ __all__ = [
     "choose_method",
     "iter_annexb",
     "log_images",
+    "log_packets",
     "log_video",
     "scan_video",
 ]
@@ -317,10 +318,17 @@ def _log_stream(
     episode: str | None,
     stream: str | None,
 ) -> None:
-    rec.log(entity, rr.VideoStream(codec=STREAM_CODECS[scan.codec]), static=True)
+    log_packets(rec, entity, scan.codec, iter_annexb(scan, episode=episode, stream=stream), times)
+
+
+def log_packets(
+    rec: rr.RecordingStream, entity: str, codec: str, samples: Iterable[bytes], times: SampleTimes
+) -> int:
+    """Log Annex B H.264/H.265 samples (one per frame, e.g. from MCAP messages) as a VideoStream."""
+    rec.log(entity, rr.VideoStream(codec=STREAM_CODECS[codec]), static=True)
     chunk: list[bytes] = []
     start = 0
-    for sample in iter_annexb(scan, episode=episode, stream=stream):
+    for sample in samples:
         if start + len(chunk) >= len(times):
             break
         chunk.append(sample)
@@ -330,6 +338,7 @@ def _log_stream(
             chunk = []
     if chunk:
         _send_samples(rec, entity, chunk, times, start)
+    return start + len(chunk)
 
 
 def _send_samples(

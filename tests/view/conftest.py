@@ -13,6 +13,8 @@ import rerun as rr
 from tacdata.sources import EpisodeReader, open_episodes
 from tacdata.view import EpisodeLog, view
 
+REPO = Path(__file__).resolve().parents[2]
+
 
 @dataclass(frozen=True)
 class Logged:

@@ -99,7 +99,7 @@ def test_scalars_equal_the_datasets(view_dataset: Dataset, second_episode) -> No
     action = np.stack(data["action"].to_numpy()).astype(np.float64)
     _, width = read_column(rrd, "plots/gripper/width_mm", "Scalars:scalars")
     np.testing.assert_allclose(scalars(width)[:, 0], state[:, 7] * 1000.0)
-    _, joints = read_column(rrd, "plots/joints/position", "Scalars:scalars")
+    _, joints = read_column(rrd, "plots/joints/observation.state", "Scalars:scalars")
     np.testing.assert_allclose(scalars(joints), state[:, :7])
     _, commands = read_column(rrd, "plots/joints/action", "Scalars:scalars")
     np.testing.assert_allclose(scalars(commands), action[:, :7])

@@ -32,10 +32,10 @@ def test_expected_entities_exist(raw_rrd: Logged) -> None:
     expected = {
         *_VIDEO_ENTITIES,
         "plots/gripper/width_mm",
-        "plots/gripper/command_mm",
-        "plots/joints/position",
-        "plots/eef/position",
-        "plots/eef/command",
+        "plots/gripper/actions.eef_pose",
+        "plots/joints/observation.state",
+        "plots/eef/observation.state.eef_pose",
+        "plots/eef/actions.eef_pose",
         "plots/tactile/c_t",
         "plots/tactile/keyframe_dropped",
         "episode/task",
@@ -94,11 +94,11 @@ def test_scalars_equal_the_source_tables(raw_rrd: Logged) -> None:
     joints = raw_rrd.reader.read_table("observation.state.joint_position")
     _, width = read_column(raw_rrd.rrd, "plots/gripper/width_mm", "Scalars:scalars")
     np.testing.assert_allclose(scalars(width)[:, 0], joints.columns["gripper"] * 1000.0)
-    index, position = read_column(raw_rrd.rrd, "plots/joints/position", "Scalars:scalars")
+    index, position = read_column(raw_rrd.rrd, "plots/joints/observation.state", "Scalars:scalars")
     np.testing.assert_array_equal(index, np.arange(len(joints)))
     np.testing.assert_allclose(scalars(position), joints.matrix([f"j{i}" for i in range(1, 8)]))
     action = raw_rrd.reader.read_table("actions.eef_pose")
-    _, command = read_column(raw_rrd.rrd, "plots/gripper/command_mm", "Scalars:scalars")
+    _, command = read_column(raw_rrd.rrd, "plots/gripper/actions.eef_pose", "Scalars:scalars")
     np.testing.assert_allclose(scalars(command)[:, 0], action.columns["gripper.pos"] * 100.0)
 
 
