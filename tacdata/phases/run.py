@@ -7,6 +7,7 @@ pool with ``workers > 1``, or as a Ray task), and the results reduce into one su
 from __future__ import annotations
 
 import json
+import multiprocessing
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -59,7 +60,10 @@ def iter_outcomes(
     if workers <= 1 or len(jobs) <= 1:
         yield from map(_analyse_star, args)
         return
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+    # forkserver: workers fork from a clean server, never from a parent holding decoder or
+    # OpenCV thread locks (a plain fork can deadlock there)
+    context = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         yield from pool.map(_analyse_star, args)
 
 

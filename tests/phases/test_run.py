@@ -1,0 +1,318 @@
+"""run_phases end to end: every output, and summary numbers equal to a straightforward reference."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import shutil
+import statistics
+from pathlib import Path
+
+import av
+import numpy as np
+import polars as pl
+import pytest
+from typer.testing import CliRunner
+
+from tacdata.cli.main import app
+from tacdata.phases import PhaseOptions, Summary, run_phases
+from tacdata.phases.plan import EpisodeJob, PhaseRig, select_per_task
+from tacdata.schema import default_schema
+from tacdata.sources.folder.reader import FolderEpisode
+
+SUMMARY_KEYS = [
+    "lag",
+    "episodes",
+    "episodes_without_hold",
+    "frames",
+    "keyframe_dropped_fraction",
+    "phases",
+    "transition_gt_sustained_fraction",
+    "transition_gt_approach_fraction",
+    "per_task",
+]
+PHASE_KEYS = ["ratio_mean", "ratio_se", "frame_share_mean", "change_share_mean", "episodes"]
+NAMES = ["approach", "transition", "sustained", "post_contact", "between"]
+TACTILE = ["left_wrist_left_tactile", "left_wrist_right_tactile"]
+
+
+# -- a straightforward reference implementation of the protocol, written from DESIGN.md -------
+
+
+def _decode(path: Path) -> tuple[list[np.ndarray], list[bool]]:
+    images, keys = [], []
+    with av.open(str(path)) as container:
+        for frame in container.decode(video=0):
+            images.append(frame.to_ndarray(format="rgb24").astype(np.float64))
+            keys.append(bool(frame.key_frame))
+    return images, keys
+
+
+def _reference_episode(ep: Path, lag: int) -> dict:
+    width = pl.read_csv(ep / "observation.state.joint_position" / "data.csv")["gripper"].to_numpy() * 1000
+    decoded = [_decode(ep / f"observation.image.{v}" / "video.mp4") for v in TACTILE]
+    n = min(len(width), *(len(images) for images, _ in decoded))
+    c = [None] * n
+    for t in range(lag, n):
+        c[t] = sum(np.mean(np.abs(images[t] - images[t - lag])) for images, _ in decoded) / len(decoded)
+    kept = [
+        t >= lag and not any(keys[j] for _, keys in decoded for j in range(t - lag, t + 1)) for t in range(n)
+    ]
+    w = width[:n]
+    wf = [float(np.median([w[min(max(t + j, 0), n - 1)] for j in range(-2, 3)])) for t in range(n)]
+    moving = [t > 0 and abs(wf[t] - wf[t - 1]) * 30 > 10 for t in range(n)]
+    movements = []
+    t = 0
+    while t < n:
+        if moving[t]:
+            a = t
+            while t + 1 < n and moving[t + 1]:
+                t += 1
+            net = wf[t] - wf[a - 1]
+            if net < -3:
+                movements.append(("close", a, t))
+            elif net > 3:
+                movements.append(("open", a, t))
+        t += 1
+    holds = []
+    for m0, m1 in itertools.pairwise(movements):
+        if m0[0] == "close" and m1[0] == "open" and m1[1] - (m0[2] + 1) >= 15:
+            holds.append((m0[2] + 1, m1[1]))
+    labels = []
+    for t in range(n):
+        if not holds:
+            labels.append("none")
+        elif any(b - 8 <= t < b + 8 for h in holds for b in h):
+            labels.append("transition")
+        elif any(s <= t < e for s, e in holds):
+            labels.append("sustained")
+        elif t < holds[0][0]:
+            labels.append("approach")
+        elif t >= holds[-1][1]:
+            labels.append("post_contact")
+        else:
+            labels.append("between")
+    return {"c": c, "kept": kept, "labels": labels, "holds": holds, "n": n}
+
+
+def _reference_summary(root: Path, lag: int) -> dict:
+    episodes = sorted(p.parent for p in root.rglob("metadata.json"))
+    per = []
+    candidates = dropped = 0
+    for ep in episodes:
+        r = _reference_episode(ep, lag)
+        r["task"] = json.loads((ep / "metadata.json").read_text())["language_instruction"]
+        candidates += max(0, r["n"] - lag)
+        dropped += sum(1 for t in range(lag, r["n"]) if not r["kept"][t])
+        per.append(r)
+    analysed = [r for r in per if r["holds"]]
+    out: dict = {"episodes": len(analysed), "episodes_without_hold": len(per) - len(analysed)}
+    out["frames"] = sum(sum(r["kept"]) for r in analysed)
+    out["keyframe_dropped_fraction"] = dropped / candidates
+    ratios: dict[str, list] = {p: [] for p in NAMES}
+    shares: dict[str, list] = {p: [] for p in NAMES}
+    changes: dict[str, list] = {p: [] for p in NAMES}
+    for r in analysed:
+        kept_c = [r["c"][t] for t in range(r["n"]) if r["kept"][t]]
+        mean_c = sum(kept_c) / len(kept_c)
+        r["ratio"] = {}
+        for p in NAMES:
+            in_p = [r["c"][t] for t in range(r["n"]) if r["kept"][t] and r["labels"][t] == p]
+            shares[p].append(len(in_p) / len(kept_c))
+            changes[p].append(sum(in_p) / sum(kept_c))
+            if in_p:
+                r["ratio"][p] = (sum(in_p) / len(in_p)) / mean_c
+                ratios[p].append(r["ratio"][p])
+    out["phases"] = {
+        p: {
+            "ratio_mean": statistics.mean(ratios[p]) if ratios[p] else None,
+            "ratio_se": statistics.stdev(ratios[p]) / math.sqrt(len(ratios[p]))
+            if len(ratios[p]) > 1
+            else None,
+            "frame_share_mean": statistics.mean(shares[p]),
+            "change_share_mean": statistics.mean(changes[p]),
+            "episodes": len(ratios[p]),
+        }
+        for p in NAMES
+    }
+    both = [r for r in analysed if "transition" in r["ratio"] and "sustained" in r["ratio"]]
+    out["transition_gt_sustained_fraction"] = sum(
+        r["ratio"]["transition"] > r["ratio"]["sustained"] for r in both
+    ) / len(both)
+    both = [r for r in analysed if "transition" in r["ratio"] and "approach" in r["ratio"]]
+    out["transition_gt_approach_fraction"] = sum(
+        r["ratio"]["transition"] > r["ratio"]["approach"] for r in both
+    ) / len(both)
+    out["per_task"] = {}
+    for task in sorted({r["task"] for r in analysed}):
+        tr = [r["ratio"]["transition"] for r in analysed if r["task"] == task]
+        out["per_task"][task] = {
+            "episodes": len(tr),
+            "transition_ratio_mean": statistics.mean(tr),
+            "transition_ratio_se": statistics.stdev(tr) / math.sqrt(len(tr)) if len(tr) > 1 else None,
+        }
+    out["holds"] = [r["holds"] for r in per]
+    return out
+
+
+def _assert_close(got: object, want: object, where: str = "") -> None:
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) >= set(want), where
+        for k, v in want.items():
+            _assert_close(got[k], v, f"{where}.{k}")
+    elif isinstance(want, float):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), where
+    else:
+        assert got == want, where
+
+
+# -- the runs -----------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def q2_run(raw_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("q2")
+    run_phases([raw_session], out, workers=2)
+    return out
+
+
+def test_writes_every_output(q2_run: Path) -> None:
+    names = {p.name for p in q2_run.iterdir()}
+    assert {
+        "summary.json",
+        "episodes.parquet",
+        "frames.parquet",
+        "report.md",
+        "errors.json",
+        "run.json",
+    } <= names
+    assert {"phases.png", "phases.pdf"} <= names
+    traces = sorted(n for n in names if n.startswith("trace_") and n.endswith(".png"))
+    assert len(traces) == 5  # one per task
+    assert all((q2_run / n.replace(".png", ".pdf")).is_file() for n in traces)
+    assert json.loads((q2_run / "errors.json").read_text()) == []
+
+
+def test_summary_has_exactly_the_contract_keys(q2_run: Path) -> None:
+    data = json.loads((q2_run / "summary.json").read_text())
+    assert list(data) == SUMMARY_KEYS
+    assert list(data["phases"]) == NAMES
+    for p in NAMES:
+        assert list(data["phases"][p]) == PHASE_KEYS
+    for t in data["per_task"].values():
+        assert list(t) == ["episodes", "transition_ratio_mean", "transition_ratio_se"]
+    assert Summary.from_dict(data).to_dict() == data
+
+
+def test_summary_equals_the_reference_computation(q2_run: Path, raw_session: Path) -> None:
+    ref = _reference_summary(raw_session, lag=1)
+    holds = ref.pop("holds")
+    data = json.loads((q2_run / "summary.json").read_text())
+    assert data["lag"] == 1
+    _assert_close(data, ref)
+    episodes = pl.read_parquet(q2_run / "episodes.parquet")
+    assert episodes["holds"].to_list() == [len(h) for h in holds]
+
+
+def test_lag_5_reproduces_the_reference(raw_session: Path, tmp_path: Path) -> None:
+    summary = run_phases([raw_session], tmp_path, options=PhaseOptions(lag=5), figures=False)
+    ref = _reference_summary(raw_session, lag=5)
+    ref.pop("holds")
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert data["lag"] == 5 and summary.lag == 5
+    _assert_close(data, ref)
+
+
+def test_tables_hold_one_row_per_episode_and_per_frame(q2_run: Path) -> None:
+    episodes = pl.read_parquet(q2_run / "episodes.parquet")
+    frames = pl.read_parquet(q2_run / "frames.parquet")
+    assert episodes.height == 5
+    for col in ["source", "task", "frames", "holds", "dropped_keyframe_frames", "transition_ratio"]:
+        assert col in episodes.columns
+    for p in NAMES:
+        assert {f"{p}_ratio", f"{p}_frame_share", f"{p}_change_share"} <= set(episodes.columns)
+    assert frames.columns == ["episode_index", "episode", "frame", "c_t", "kept", "phase", "width_mm"]
+    assert frames.height == episodes["frames"].sum()
+    per_ep = frames.group_by("episode_index").agg(pl.col("kept").sum()).sort("episode_index")
+    assert per_ep["kept"].to_list() == episodes["kept_frames"].to_list()
+    assert set(frames["phase"].unique()) <= {*NAMES, "none"}
+    assert frames.filter(pl.col("frame") == 0)["c_t"].null_count() == 5
+
+
+def test_report_reads_like_the_paper(q2_run: Path) -> None:
+    text = (q2_run / "report.md").read_text()
+    data = json.loads((q2_run / "summary.json").read_text())
+    tr = data["phases"]["transition"]
+    assert (
+        f"transition windows hold {100 * tr['frame_share_mean']:.1f}% of frames and "
+        f"{100 * tr['change_share_mean']:.1f}% of the change"
+    ) in text
+    assert "## Per task" in text
+    for task in data["per_task"]:
+        assert f"| {task} | 1 |" in text
+    assert "![phases](phases.png)" in text
+
+
+def test_per_task_draws_at_a_fixed_stride(tmp_path: Path) -> None:
+    rig = PhaseRig.from_schema(default_schema())
+    jobs = []
+    for i in range(10):
+        for task in ("a", "b"):
+            folder = tmp_path / task / f"episode_{i:04d}"
+            folder.mkdir(parents=True)
+            jobs.append(
+                EpisodeJob(source="s", reader=FolderEpisode(folder, root=tmp_path), task=task, rig=rig)
+            )
+    chosen = select_per_task(jobs, 4)
+    for task in ("a", "b"):
+        picked = [j.episode for j in chosen if j.task == task]
+        assert picked == [f"{task}/episode_{i:04d}" for i in (0, 2, 5, 7)]
+    assert len(select_per_task(jobs, 20)) == 20
+
+
+def test_cli_runs_and_reports(plug_session: Path, tmp_path: Path) -> None:
+    out = tmp_path / "q2"
+    result = CliRunner().invoke(
+        app, ["phases", str(plug_session), "--out", str(out), "--workers", "1", "--per-task", "2"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "2 episodes analysed (0 without a hold, 0 failed)" in result.output
+    assert json.loads((out / "summary.json").read_text())["episodes"] == 2
+
+
+def test_cli_bad_source_exits_2(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["phases", str(tmp_path / "nope"), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert "does not exist; check the path" in result.output
+
+
+def test_cli_bad_option_exits_2(plug_session: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        app, ["phases", str(plug_session), "--out", str(tmp_path), "--median-window", "4"]
+    )
+    assert result.exit_code == 2
+    assert "median_window must be an odd number" in result.output
+
+
+def test_a_corrupt_episode_is_reported_and_the_rest_analysed(plug_session: Path, tmp_path: Path) -> None:
+    root = tmp_path / "raw"
+    shutil.copytree(plug_session / "2025-01-15", root / "2025-01-15")
+    video = (
+        root
+        / "2025-01-15"
+        / "operator_a"
+        / "episode_0001"
+        / "observation.image.left_wrist_left_tactile"
+        / "video.mp4"
+    )
+    video.write_bytes(video.read_bytes()[:2000])
+    out = tmp_path / "q2"
+    result = CliRunner().invoke(
+        app, ["phases", str(root), "--out", str(out), "--workers", "2", "--no-figures"]
+    )
+    assert result.exit_code == 1, result.output
+    assert "2 episodes analysed (0 without a hold, 1 failed)" in result.output
+    errors = json.loads((out / "errors.json").read_text())
+    assert [e["episode"] for e in errors] == ["2025-01-15/operator_a/episode_0001"]
+    assert errors[0]["error"] == "DecodeError" and "corrupt or truncated" in errors[0]["message"]
