@@ -39,6 +39,14 @@ def view(
     phases: Annotated[
         bool, typer.Option("--phases/--no-phases", help="Log tactile activity c_t and the phases.")
     ] = True,
+    schema: Annotated[
+        Path | None,
+        typer.Option(
+            "--schema",
+            help="Rig schema YAML of a raw source (default: the shipped Flexiv folder schema; "
+            "datasets use their own).",
+        ),
+    ] = None,
     grpc_port: Annotated[int, typer.Option(help="gRPC port of the spawned or served viewer.")] = 9876,
     web_port: Annotated[int, typer.Option(help="Web viewer port (--serve).")] = 9090,
 ) -> None:
@@ -57,6 +65,11 @@ def view(
     prefer = None if video == "auto" else VideoMethod(video)
     episodes = list(episode) if episode else None
     try:
+        rig = None
+        if schema is not None:
+            from tacdata.schema import load_schema
+
+            rig = load_schema(schema)
         with progress_bar(total=len(episodes or [0]), desc="view", unit="ep") as bar:
             logs = run_view(
                 source,
@@ -66,6 +79,7 @@ def view(
                 spawn=save is None and not serve,
                 prefer=prefer,
                 phases=phases,
+                schema=rig,
                 grpc_port=grpc_port,
                 web_port=web_port,
                 progress=lambda _: bar.update(1),
