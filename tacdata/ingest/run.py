@@ -115,6 +115,8 @@ def ingest(
     with output_lock(out):
         Transaction.recover(out)
         fresh = _check_output(out, opts)
+        if not fresh:
+            _check_features(out, schema, videos)
         known = set() if fresh else _known_hashes(out)
         staging = sidecar(out, "staging")
         fingerprint = _fingerprint(schema, videos)
@@ -262,6 +264,27 @@ def _check_output(out: Path, opts: IngestOptions) -> bool:
             file=out,
         )
     return False
+
+
+def _check_features(out: Path, schema: RigSchema, videos: list[VideoFeature]) -> None:
+    """Refuse to append when the run would write other features than the dataset has."""
+    info = json.loads((out / "meta" / "info.json").read_text())
+    have = set(info.get("features", {})) - {
+        "timestamp",
+        "frame_index",
+        "episode_index",
+        "index",
+        "task_index",
+    }
+    want = set(schema.features) | {v.key for v in videos}
+    if have != want:
+        missing, extra = sorted(want - have), sorted(have - want)
+        raise DatasetError(
+            f"cannot append to {out}: it was written with other features (this run adds "
+            f"{', '.join(missing) or 'none'} and lacks {', '.join(extra) or 'none'}); use the same schema "
+            "and options, --overwrite, or another --out",
+            file=out,
+        )
 
 
 def _known_hashes(out: Path) -> set[str]:
