@@ -1,0 +1,137 @@
+"""End to end: the same session ingested from folder, MCAP and bags gives the same dataset.
+
+Numeric data (parquet) must be identical; canvas frames equal where the source pixels are the
+folder's (raw images, remuxed packets) and within JPEG tolerance where a camera went through JPEG.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import av
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from tacdata.schema import default_schema, load_schema
+from tests.conftest import REPO
+
+pytestmark = pytest.mark.slow
+
+SCHEMAS = REPO / "schemas"
+#: Format -> (schema file, whether a camera on the canvas went through JPEG).
+CASES = {
+    "mcap_protobuf": ("flexiv_intac_mcap.yaml", False),
+    "mcap_ros2": ("flexiv_intac_mcap.yaml", True),
+    "bag1": ("flexiv_intac_rosbag.yaml", True),
+    "bag2_sqlite3": ("flexiv_intac_rosbag.yaml", True),
+}
+
+
+def _ingest_passes_source_options() -> bool:
+    """Whether ``ingest`` hands the schema's source options (markers, time sources) to readers."""
+    import tacdata.ingest.run as run
+
+    return "schema_source_options" in inspect.getsource(run)
+
+
+needs_options = pytest.mark.xfail(
+    not _ingest_passes_source_options(),
+    reason="ingest does not yet pass schema source options to open_episodes "
+    "(tacdata.sources.messages.schema_source_options)",
+    strict=True,
+)
+
+
+def _ingest(sources: list[Path], schema_file: str | None, out: Path) -> Path:
+    from tacdata.ingest import ingest
+
+    schema = default_schema() if schema_file is None else load_schema(SCHEMAS / schema_file)
+    result = ingest(sources, schema=schema, out=out, workers=1)
+    assert result.ok, result.failed
+    return out
+
+
+def _data(root: Path) -> dict[str, np.ndarray]:
+    table = pq.read_table(root / "data" / "chunk-000" / "file-000.parquet")
+    return {c: np.asarray(table.column(c).to_pylist()) for c in table.column_names}
+
+
+def _canvas(root: Path) -> list[np.ndarray]:
+    (path,) = (root / "videos" / "observation.images.canvas").rglob("*.mp4")
+    with av.open(str(path)) as c:
+        return [f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])]
+
+
+def _first(root: Path, suffix: str) -> Path:
+    if suffix == "dir":
+        return sorted(p.parent for p in root.rglob("metadata.yaml"))[0]
+    return sorted(root.rglob(f"*{suffix}"))[0]
+
+
+@pytest.fixture(scope="module")
+def folder_dataset(synth_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    episode = sorted(p for p in synth_session.rglob("episode_*") if p.is_dir())[0]
+    return _ingest([episode], None, tmp_path_factory.mktemp("ds") / "folder")
+
+
+@pytest.mark.parametrize("fmt", sorted(CASES))
+def test_same_dataset_from_every_format(
+    fmt: str, folder_dataset: Path, export: Callable[..., Path], tmp_path: Path
+) -> None:
+    schema_file, jpeg = CASES[fmt]
+    suffix = {"bag1": ".bag", "bag2_sqlite3": "dir"}.get(fmt, ".mcap")
+    out = _ingest([_first(export(fmt), suffix)], schema_file, tmp_path / fmt)
+    ref, got = _data(folder_dataset), _data(out)
+    assert set(got) == set(ref)
+    for column, values in ref.items():
+        assert np.array_equal(got[column], values), column
+    info_ref = json.loads((folder_dataset / "meta" / "info.json").read_text())
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["features"] == info_ref["features"]
+    assert (
+        pq.read_table(out / "meta" / "tasks.parquet").to_pydict()
+        == pq.read_table(folder_dataset / "meta" / "tasks.parquet").to_pydict()
+    )
+    frames_ref, frames = _canvas(folder_dataset), _canvas(out)
+    assert len(frames) == len(frames_ref) == len(ref["frame_index"])
+    worst = max(
+        float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean()) for a, b in zip(frames_ref, frames)
+    )
+    assert worst < (3.0 if jpeg else 1e-9), worst
+
+
+@needs_options
+def test_split_recording_ingested_as_episodes(
+    synth_session: Path, export: Callable[..., Path], tmp_path: Path
+) -> None:
+    import yaml
+
+    doc = yaml.safe_load((SCHEMAS / "flexiv_intac_mcap.yaml").read_text())
+    doc["source"]["episode_marker"] = "/episode"
+    schema_file = tmp_path / "split.yaml"
+    schema_file.write_text(yaml.safe_dump(doc))
+    out = _ingest([export("mcap_protobuf", split=True)], str(schema_file), tmp_path / "split")
+    folder = _ingest([synth_session], None, tmp_path / "folder")
+    ref, got = _data(folder), _data(out)
+    for column in ("observation.state", "action", "episode_index", "frame_index"):
+        assert np.array_equal(got[column], ref[column]), column
+
+
+@needs_options
+@pytest.mark.external
+def test_real_rosbag2_mcap_ingested(external: Path, tmp_path: Path) -> None:
+    """rerun's ``ros2 bag record`` file with the schema written for it from ``tacdata inspect``."""
+    from tacdata.dataset.check import check_dataset
+
+    out = _ingest(
+        [external / "rerun/rosbag2_2025_09_10-13_03_56_0.mcap"], "rerun_rosbag2.yaml", tmp_path / "rr"
+    )
+    data = _data(out)
+    assert len(data["frame_index"]) == 15
+    assert data["observation.state"].shape == (15, 4)
+    report = check_dataset(out)
+    assert not report.errors, report.errors
