@@ -99,7 +99,8 @@ def test_same_dataset_from_every_format(
     frames_ref, frames = _canvas(folder_dataset), _canvas(out)
     assert len(frames) == len(frames_ref) == len(ref["frame_index"])
     worst = max(
-        float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean()) for a, b in zip(frames_ref, frames)
+        float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
+        for a, b in zip(frames_ref, frames, strict=True)
     )
     assert worst < (3.0 if jpeg else 1e-9), worst
 
