@@ -151,7 +151,7 @@ def ingest(
         except BaseException:
             session.abort()
             raise
-        _clean_staging(staging, [j.folder for j in jobs], keep_failed=False)
+        shutil.rmtree(staging, ignore_errors=True)  # committed or useless now; kept only on a crash
     report = None
     if failed:
         report = _write_report(report_path, out, written, skipped, failed)
@@ -438,14 +438,6 @@ def _picklable(jobs: list[_Job]) -> bool:
     except Exception:
         return False
     return True
-
-
-def _clean_staging(staging: Path, folders: list[Path], *, keep_failed: bool) -> None:
-    for folder in folders:
-        if folder.exists() and not keep_failed:
-            shutil.rmtree(folder, ignore_errors=True)
-    if staging.exists() and not any(staging.iterdir()):
-        staging.rmdir()
 
 
 def _write_report(
