@@ -79,7 +79,7 @@ def test_corrupt_chunk_is_an_error(export: Callable[..., Path], tmp_path: Path) 
     bad = tmp_path / "flipped.mcap"
     bad.write_bytes(bytes(data))
     ep = _episode(bad)
-    with pytest.raises(SourceError, match=r"MCAP (chunk|file) is corrupt"):
+    with pytest.raises(SourceError, match=r"MCAP chunk at byte [0-9]+ is corrupt \((CRC mismatch|.*Error)"):
         for topic in ("/joint_states", "/cameras/third_view", TACTILE):
             list(ep.frame_times_ns(topic)) if topic != "/joint_states" else ep.read_table(topic)
 

@@ -236,16 +236,14 @@ class McapStore:
                 yield from self._linear(f, wanted)
 
     def _indexed(self, f: IO[bytes], wanted: set[str] | None) -> Iterator[RawMessage]:
-        from mcap.reader import SeekingReader
+        from tacdata.sources.mcap.chunks import indexed_messages
 
-        reader = SeekingReader(f, validate_crcs=True)
-        try:
-            for _, channel, msg in reader.iter_messages(wanted, log_time_order=False):
-                yield RawMessage(channel.topic, msg.channel_id, msg.log_time, msg.publish_time, msg.data)
-        except (struct.error, ValueError, EOFError, OSError, KeyError) as exc:
-            raise SourceError(
-                f"MCAP chunk is corrupt ({type(exc).__name__}: {exc})", file=self._path
-            ) from exc
+        channels = self.summary.channels
+        ids = None if wanted is None else {cid for cid, ch in channels.items() if ch.topic in wanted}
+        if ids is not None and not ids:
+            return
+        for cid, log_time, publish_time, data in indexed_messages(f, self.summary, ids, path=self._path):
+            yield RawMessage(channels[cid].topic, cid, log_time, publish_time, data)
 
     def _linear(self, f: IO[bytes], wanted: set[str] | None) -> Iterator[RawMessage]:
         from mcap.records import Channel, Message

@@ -18,11 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from tacdata.errors import DecodeError, SourceError
+from tacdata.errors import DecodeError, SourceError, TacdataError
 from tacdata.sources.base import Frame, StreamInfo, Table
 from tacdata.sources.messages.fields import as_bytes, get, stamp_ns
 from tacdata.sources.messages.images import compressed_to_rgb, raw_to_rgb
 from tacdata.sources.messages.options import SourceOptions, TimeSource
+from tacdata.sources.messages.stamps import stamp_reader
 from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
 from tacdata.sources.messages.tables import TableBuilder, select_field
 from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind, stream_kind
@@ -59,6 +60,7 @@ class MessageEpisode:
         self._window = window
         self._defect = defect
         self._notes: list[str] = []
+        self._prefetched: dict[str, Any] | None = None
 
     @property
     def episode_id(self) -> str:
@@ -78,7 +80,7 @@ class MessageEpisode:
 
     def notes(self) -> list[str]:
         """Recoveries applied while reading this episode (store-level ones included)."""
-        return [*self._store.notes(), *self._notes]
+        return list(dict.fromkeys([*self._store.notes(), *self._notes]))
 
     # -- streams ---------------------------------------------------------------------------
 
@@ -212,12 +214,7 @@ class MessageEpisode:
         """``(raw, decoded, time_ns)`` for every message of ``topic`` in the episode."""
         source = time_source or self._options.time_source_of(topic)
         for raw in self._raw(topic):
-            try:
-                msg = self._store.decode(raw)
-            except DecodeError as exc:
-                raise DecodeError(
-                    exc.message, time_s=self._time_s(raw.log_time_ns), **self._context(topic)
-                ) from exc
+            msg = self._decode(raw)
             yield raw, msg, _pick_time(raw, msg, source)
 
     def read_table(self, name: str, *, field: str | None = None) -> Table:
@@ -233,12 +230,7 @@ class MessageEpisode:
                 ),
                 **self._context(name),
             )
-        builder = TableBuilder(kind)
-        for _raw, msg, t in self._decoded(name):
-            try:
-                builder.add(msg, t)
-            except DecodeError as exc:
-                raise DecodeError(exc.message, time_s=self._time_s(t), **self._context(name)) from exc
+        builder = self._prefetched_part(name, "builders")
         if not len(builder):
             raise SourceError("topic has no messages in this episode", **self._context(name))
         table, backwards = builder.build(name, self._store.path)
@@ -252,20 +244,86 @@ class MessageEpisode:
         return table
 
     def frame_times_ns(self, name: str) -> np.ndarray:
-        _info, _kind = self._video(name)
-        source = self._options.time_source_of(name)
-        if source is TimeSource.LOG or (source is TimeSource.PUBLISH):
-            times = [
-                raw.log_time_ns if source is TimeSource.LOG else raw.publish_time_ns
-                for raw in self._raw(name)
-            ]
-        else:
-            times = [t for _, _, t in self._decoded(name)]
+        self._video(name)
+        times = self._prefetched_part(name, "times")
         out = np.asarray(times, dtype=np.int64)
         back = np.flatnonzero(np.diff(out) < 0)
         if back.size:
             self._backwards(name, int(back[0]) + 1, int(out[back[0] + 1]), int(out[back[0]]))
         return out
+
+    def _prefetch(self) -> dict[str, Any]:
+        """One pass over the recording: every table's rows and every video topic's frame times.
+
+        Ingest reads every table and every camera's times before decoding frames; one pass
+        instead of one per topic. A decode error is kept with its topic and raised when that
+        topic is read, so one bad topic does not block the others.
+        """
+        if self._prefetched is not None:
+            return self._prefetched
+        builders: dict[str, TableBuilder] = {}
+        times: dict[str, list[int]] = {}
+        fast: dict[str, Any] = {}
+        for topic, info in self._store.topics().items():
+            kind = message_kind(info.msgtype)
+            if kind is not None and kind.is_table:
+                builders[topic] = TableBuilder(kind)
+            elif kind is not None and kind.is_video:
+                times[topic] = []
+                fast[topic] = stamp_reader(info.encoding, info.msgtype)
+        errors: dict[str, TacdataError] = {}
+        for raw in self._raw_many({*builders, *times}):
+            topic = raw.topic
+            if topic in errors:
+                continue
+            try:
+                if topic in times:
+                    times[topic].append(self._time(raw, fast[topic]))
+                else:
+                    msg = self._decode(raw)
+                    t = _pick_time(raw, msg, self._options.time_source_of(topic))
+                    try:
+                        builders[topic].add(msg, t)
+                    except DecodeError as exc:
+                        raise DecodeError(
+                            exc.message, time_s=self._time_s(t), **self._context(topic)
+                        ) from exc
+            except DecodeError as exc:
+                errors[topic] = exc
+        self._prefetched = {"builders": builders, "times": times, "errors": errors}
+        return self._prefetched
+
+    def _prefetched_part(self, name: str, part: str) -> Any:
+        cache = self._prefetch()
+        if name in cache["errors"]:
+            raise cache["errors"][name]
+        return cache[part][name]
+
+    def _raw_many(self, topics: set[str]) -> Iterator[RawMessage]:
+        window = self._window
+        for raw in self._store.messages(topics):
+            if window is None or window[0] <= raw.log_time_ns < window[1]:
+                yield raw
+
+    def _decode(self, raw: RawMessage) -> Any:
+        try:
+            return self._store.decode(raw)
+        except DecodeError as exc:
+            raise DecodeError(
+                exc.message, time_s=self._time_s(raw.log_time_ns), **self._context(raw.topic)
+            ) from exc
+
+    def _time(self, raw: RawMessage, fast: Any) -> int:
+        """A message's time per its topic's time source, from its bytes when the layout allows."""
+        source = self._options.time_source_of(raw.topic)
+        if source is TimeSource.LOG:
+            return raw.log_time_ns
+        if source is TimeSource.PUBLISH:
+            return raw.publish_time_ns
+        stamp = fast(raw.data) if fast is not None else None
+        if stamp is not None:
+            return stamp
+        return _pick_time(raw, self._decode(raw), source)
 
     def _video(self, name: str) -> tuple[TopicInfo, MessageKind]:
         info, kind = self._topic(name)
