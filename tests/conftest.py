@@ -43,3 +43,11 @@ def plug_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("plug")
     record_session(root, SynthConfig(tasks=("plug",), episodes=3, seed=3, **SMALL), workers=2)
     return root
+
+
+@pytest.fixture(scope="session")
+def full_dataset(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    """``plug_session`` ingested with every view feature and copied tactile streams: ``(root, result)``."""
+    from tests.ingest.conftest import build_full_dataset
+
+    return build_full_dataset(plug_session, tmp_path_factory)

@@ -20,9 +20,13 @@ FULL = IngestOptions(
 )
 
 
-@pytest.fixture(scope="session")
-def full_dataset(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, IngestResult]:
-    """The three ``plug`` episodes with canvas, view features and copied tactile streams."""
+def build_full_dataset(
+    plug_session: Path, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[Path, IngestResult]:
+    """The three ``plug`` episodes with canvas, view features and copied tactile streams.
+
+    The session fixture ``full_dataset`` (tests/conftest.py) calls this once for every area.
+    """
     out = tmp_path_factory.mktemp("ingested") / "plug dataset"
     result = ingest([plug_session], schema=default_schema(), out=out, options=FULL)
     return out, result

@@ -1,0 +1,123 @@
+"""``tacdata check`` and ``tacdata info`` on tacdata's datasets, broken copies and real ones."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from tacdata.cli.main import app
+from tacdata.dataset import check_dataset, dataset_info, format_info
+from tacdata.ingest import IngestResult
+
+runner = CliRunner()
+
+
+def _copy(src: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "copy of dataset"
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_check_passes_on_ingested_dataset(full_dataset: tuple[Path, IngestResult]) -> None:
+    out, _ = full_dataset
+    report = check_dataset(out)
+    assert report.ok, report.to_text()
+    assert report.checked == ["meta", "counts", "data", "timestamps", "videos", "stats", "canvas", "load"]
+    assert report.summary["canvas"] == "256x640, 4 tiles, seam x=512"
+    result = runner.invoke(app, ["check", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "OK: 0 error(s)" in result.output
+
+
+def test_check_reports_missing_frames_and_layout_mismatch(
+    full_dataset: tuple[Path, IngestResult], tmp_path: Path
+) -> None:
+    out = _copy(full_dataset[0], tmp_path)
+    meta = json.loads((out / "meta" / "tacdata.json").read_text())
+    meta["canvas"]["width"] = 768
+    (out / "meta" / "tacdata.json").write_text(json.dumps(meta))
+    info = json.loads((out / "meta" / "info.json").read_text())
+    info["total_episodes"] = 7
+    (out / "meta" / "info.json").write_text(json.dumps(info))
+    video = next((out / "videos" / "observation.images.third_view").glob("*/*.mp4"))
+    video.unlink()
+    (out / "meta" / "stats.json").unlink()
+    report = check_dataset(out, load=False)
+    text = report.to_text()
+    assert not report.ok
+    assert "info.json claims total_episodes=7 but the episode metadata holds 3" in text
+    assert "observation.images.third_view" in text and "video file missing; 3 episode(s) reference it" in text
+    assert "meta/stats.json is missing" in text
+    assert "does not match the 256x768 layout" in text
+    result = runner.invoke(app, ["check", str(out), "--json", "--no-load"])
+    assert result.exit_code == 1
+    assert json.loads(result.output)["ok"] is False
+
+
+def test_check_counts_decoded_frames_per_episode(
+    full_dataset: tuple[Path, IngestResult], tmp_path: Path
+) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = _copy(full_dataset[0], tmp_path)
+    path = next((out / "meta" / "episodes").glob("*/*.parquet"))
+    table = pq.read_table(path)
+    col = "videos/observation.images.canvas/to_timestamp"
+    values = table.column(col).to_pylist()
+    values[0] -= 0.1  # episode 0 now claims 3 frames fewer than its rows
+    table = table.set_column(table.schema.get_field_index(col), col, pa.array(values))
+    pq.write_table(table, path)
+    report = check_dataset(out, load=False)
+    bad = [f for f in report.errors if f.check == "videos"]
+    assert bad and bad[0].episode == 0 and bad[0].feature == "observation.images.canvas"
+    assert "decoded frames in [0.000," in bad[0].message
+
+
+def test_info_summarises_dataset(full_dataset: tuple[Path, IngestResult]) -> None:
+    out, result = full_dataset
+    info = dataset_info(out)
+    assert info["episodes"] == 3 and info["frames"] == result.frames
+    assert info["tasks"] == ["Pick up the plug and insert it into the power strip."]
+    assert info["canvas"]["width"] == 640 and info["schema"] == "flexiv_intac"
+    assert len(info["per_episode"]) == 3 and info["per_episode"][0]["source_id"].endswith("episode_0000")
+    text = format_info(info)
+    assert "left_wrist_left_tactile" in text and "alignment" in text
+    cli = runner.invoke(app, ["info", str(out), "--json"])
+    assert cli.exit_code == 0 and json.loads(cli.output)["episodes"] == 3
+    missing = runner.invoke(app, ["info", str(out / "nope")])
+    assert missing.exit_code == 2
+
+
+@pytest.mark.external
+def test_check_real_v30_dataset_with_missing_videos(external: Path) -> None:
+    report = check_dataset(external / "rerun" / "lerobot" / "v30_apple_storage")
+    text = report.to_text()
+    assert not report.ok
+    assert "info.json claims total_frames=14983 but the episodes' lengths sum to 899" in text
+    assert "splits.train is '0:50' but there are 3 episodes" in text
+    assert "video file missing; 3 episode(s) reference it" in text
+    assert "LeRobotDataset cannot load it (files are missing locally" in text
+    assert not [f for f in report.errors if f.check in ("data", "timestamps", "stats")]
+
+
+@pytest.mark.external
+def test_check_real_v21_dataset(external: Path) -> None:
+    report = check_dataset(external / "lerobot-v21-unitree-g1")
+    text = report.to_text()
+    assert "codebase_version is v2.1; lerobot 0.4.4 reads only v3.0" in text
+    assert "data files missing for 99 of 100 listed episodes (present: 1" in text
+    result = runner.invoke(app, ["check", str(external / "lerobot-v21-unitree-g1")])
+    assert result.exit_code == 1
+
+
+@pytest.mark.external
+def test_check_other_real_layouts_do_not_crash(external: Path) -> None:
+    partial = check_dataset(external / "lerobot" / "pr1138-so101-v21-partial")
+    assert "data files missing for 5 of 5 listed episodes" in partial.to_text()
+    legacy = check_dataset(external / "lerobot" / "tests-data-umi_cup_in_the_wild")
+    assert "missing info.json: not a LeRobot dataset" in legacy.to_text()
