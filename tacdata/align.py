@@ -67,7 +67,7 @@ class StreamAlignment:
 def fixed_grid(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:
     """Tick times in ns of a fixed-rate grid covering ``[start_ns, end_ns]``."""
     period = 1e9 / rate_hz
-    n = int(np.floor((end_ns - start_ns) / period + 1e-9)) + 1
+    n = int(np.floor((end_ns - start_ns + 1_000) / period)) + 1  # 1 us slack for integer ticks
     return (start_ns + np.round(np.arange(n) * period)).astype(np.int64)
 
 
