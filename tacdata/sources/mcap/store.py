@@ -181,6 +181,14 @@ class McapStore:
             out[ch.topic] = TopicInfo(topic=ch.topic, msgtype=name, encoding=ch.message_encoding, count=count)
         return out
 
+    def channel_types(self) -> dict[int, str]:
+        """Channel id to schema (message type) name."""
+        channels, schemas = self._channels()
+        return {
+            cid: (schemas[ch.schema_id].name if ch.schema_id in schemas else "")
+            for cid, ch in channels.items()
+        }
+
     def start_ns(self) -> int:
         summary = self.summary
         if summary is not None and summary.statistics is not None and summary.statistics.message_count:

@@ -53,6 +53,7 @@ class BagStore:
             self._end = _safe_int(lambda: reader.end_time)
             self._count = _safe_int(lambda: reader.message_count)
             self._facts = _facts(reader, self.ros_version)
+            self._plan = _storage_plan(reader) if self.ros_version == 2 else None
 
     def _open(self) -> Any:
         from rosbags.rosbag1 import Reader as Reader1
@@ -89,6 +90,14 @@ class BagStore:
 
     def messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
         wanted = set(topics) if topics is not None else None
+        if self._plan is not None:
+            try:
+                yield from self.messages_direct(wanted)
+            except SourceError:
+                raise
+            except Exception as exc:  # sqlite3 and rosbags errors on damaged storage files
+                raise SourceError(f"bag is corrupt ({type(exc).__name__}: {exc})", file=self._path) from exc
+            return
         with self._open() as reader:
             try:
                 yield from self._iter(reader, wanted)
@@ -96,6 +105,42 @@ class BagStore:
                 if isinstance(exc, SourceError):
                     raise
                 raise SourceError(f"bag is corrupt ({type(exc).__name__}: {exc})", file=self._path) from exc
+
+    def messages_direct(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+        """ROS 2 storage files read directly: no ``metadata.yaml`` re-parse, MCAP via fast chunks."""
+        kind, paths, per_message = self._plan  # type: ignore[misc]
+        key = {
+            (c.topic, c.msgtype): _conn_key(c)
+            for c in self._connections
+            if wanted is None or c.topic in wanted
+        }
+        if not key:
+            return
+        topics = {t for t, _ in key}
+        for path in paths:
+            if kind == "mcap":
+                from tacdata.sources.mcap.store import McapStore
+
+                store = McapStore(path)
+                types = store.channel_types()
+                for raw in store.messages(topics):
+                    conn = key.get((raw.topic, types.get(raw.channel, "")))
+                    if conn is not None:
+                        data = _zstd_decompress(raw.data) if per_message else raw.data
+                        yield RawMessage(raw.topic, conn, raw.log_time_ns, raw.publish_time_ns, data)
+                continue
+            from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
+
+            storage = Sqlite3Reader(path)
+            storage.open()
+            try:
+                mine = [c for c in storage.connections if (c.topic, c.msgtype) in key]
+                if mine:
+                    for conn, t, data in storage.messages(mine, None, None):
+                        data = _zstd_decompress(data) if per_message else data
+                        yield RawMessage(conn.topic, key[(conn.topic, conn.msgtype)], t, t, data)
+            finally:
+                storage.close()
 
     def _iter(self, reader: Any, wanted: set[str] | None) -> Iterator[RawMessage]:
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
@@ -216,3 +261,23 @@ def _zstd_decompress(data: bytes) -> bytes:
     except ImportError:
         from backports import zstd  # type: ignore[import-not-found,no-redef]
     return zstd.decompress(data)
+
+
+def _storage_plan(reader: Any) -> tuple[str, list[Path], bool] | None:
+    """``(storage kind, storage files, per-message zstd)`` to read a ROS 2 bag directly, if possible."""
+    storage = getattr(reader, "storage", None)
+    inner = getattr(storage, "storages", None)
+    meta = getattr(storage, "metadata", None)
+    mode = getattr(meta, "compression_mode", None)
+    if inner is None:
+        inner, mode = [storage], None  # a bare storage file
+    if mode == "file" or not inner:
+        return None
+    kinds = {type(x).__name__ for x in inner}
+    if kinds == {"McapReader"}:
+        kind = "mcap"
+    elif kinds == {"Sqlite3Reader"}:
+        kind = "sqlite3"
+    else:
+        return None
+    return kind, [Path(x.path) for x in inner], mode == "message"
