@@ -13,6 +13,6 @@ UV="$(command -v uv || echo "$PYTHON -m uv")"
 if [ ! -x "$VENV/bin/python" ]; then
     $UV venv --quiet --python "$PYTHON" "$VENV"
 fi
-$UV pip install --quiet --python "$VENV/bin/python" -r requirements.lock
+$UV pip install --quiet --compile-bytecode --python "$VENV/bin/python" -r requirements.lock
 $UV pip install --quiet --python "$VENV/bin/python" --no-deps -e .
 touch "$VENV/bin/tacdata"

@@ -44,7 +44,7 @@ def probe(path: Path, *, stream: str | None = None, episode: str | None = None) 
             ctx = vs.codec_context
             fps = float(vs.average_rate) if vs.average_rate else None
             return VideoProbe(
-                codec=ctx.name,
+                codec=ctx.codec.canonical_name,
                 width=ctx.width,
                 height=ctx.height,
                 frames=vs.frames or None,
