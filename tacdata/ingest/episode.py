@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,6 +72,7 @@ class StagedEpisode:
     alignment: dict[str, Any]
     warnings: list[str]
     folder: Path
+    timings: dict[str, float] = field(default_factory=dict)
 
     def save(self) -> None:
         """Write ``staged.pkl`` last (atomically): a folder without it is incomplete."""
@@ -187,10 +189,7 @@ def _stage(
             copy[f.key] = path
         else:
             warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
-    layout = schema.canvas_layout
-    canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8)
     stats = {f.key: VideoSampler(n) for f in features}
-    encoders: dict[str, VideoEncoder] = {}
     cursors = {
         v.name: FrameCursor(
             reader.iter_frames(v.key),
@@ -201,43 +200,15 @@ def _stage(
         )
         for v in views
     }
-    try:
-        for t in range(n):
-            images = {
-                v.stream: cursors[v.name].get(int(aligned[v.name].source_index[t])).image for v in views
-            }
-            for f in features:
-                image = compose(layout, images, out=canvas_buf) if f.kind is VideoKind.CANVAS else None
-                if image is None:
-                    image = images[schema.views[f.source].stream]
-                stats[f.key].add(t, image)
-                if f.key in copy:
-                    continue
-                enc = encoders.get(f.key)
-                if enc is None:
-                    enc = encoders[f.key] = VideoEncoder(
-                        folder / f"{_safe(f.key)}.mp4",
-                        width=image.shape[1],
-                        height=image.shape[0],
-                        fps=schema.fps,
-                        settings=f.settings,
-                    )
-                enc.write(image)
-            if on_frames is not None and (t + 1) % 30 == 0:
-                on_frames(30)
-    finally:
-        for c in cursors.values():
-            c.close()
-        for enc in encoders.values():
-            enc.close()
-    if on_frames is not None and n % 30:
-        on_frames(n % 30)
+    timings = _encode_all(schema, features, views, aligned, cursors, stats, copy, folder, n, on_frames)
     videos: dict[str, StagedVideo] = {}
     for f in features:
         path = folder / f"{_safe(f.key)}.mp4"
         mode = "encode"
         if f.key in copy:
+            t0 = time.perf_counter()
             remux(copy[f.key], path, fps=schema.fps, frames=n, stream=f.source, episode=episode)
+            timings[f"remux {f.key}"] = time.perf_counter() - t0
             mode = "copy"
         got = count_frames(path, stream=f.key, episode=episode)
         if got != n:
@@ -271,9 +242,77 @@ def _stage(
         },
         warnings=warnings,
         folder=folder,
+        timings={k: round(v, 4) for k, v in timings.items()},
     )
     staged.save()
     return staged
+
+
+def _encode_all(
+    schema: RigSchema,
+    features: list[VideoFeature],
+    views: list[ViewSpec],
+    aligned: dict[str, StreamAlignment],
+    cursors: dict[str, FrameCursor],
+    stats: dict[str, VideoSampler],
+    copy: dict[str, Path],
+    folder: Path,
+    n: int,
+    on_frames: Callable[[int], None] | None,
+) -> dict[str, float]:
+    """Step every tick: fetch each view's frame, tile the canvas, encode every feature.
+
+    Returns seconds spent per stage (``decode wait``, ``compose``, ``encode <feature>``).
+    """
+    layout = schema.canvas_layout
+    canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8)
+    encoders: dict[str, VideoEncoder] = {}
+    timings: dict[str, float] = {"decode wait": 0.0, "compose": 0.0}
+    timings.update({f"encode {f.key}": 0.0 for f in features if f.key not in copy})
+    clock = time.perf_counter
+    try:
+        for t in range(n):
+            t0 = clock()
+            images = {
+                v.stream: cursors[v.name].get(int(aligned[v.name].source_index[t])).image for v in views
+            }
+            timings["decode wait"] += clock() - t0
+            for f in features:
+                if f.kind is VideoKind.CANVAS:
+                    t0 = clock()
+                    image = compose(layout, images, out=canvas_buf)
+                    timings["compose"] += clock() - t0
+                else:
+                    image = images[schema.views[f.source].stream]
+                stats[f.key].add(t, image)
+                if f.key in copy:
+                    continue
+                t0 = clock()
+                enc = encoders.get(f.key)
+                if enc is None:
+                    h, w = image.shape[:2]
+                    path = folder / f"{_safe(f.key)}.mp4"
+                    enc = encoders[f.key] = VideoEncoder(
+                        path, width=w, height=h, fps=schema.fps, settings=f.settings
+                    )
+                enc.write(image)
+                timings[f"encode {f.key}"] += clock() - t0
+            if on_frames is not None and (t + 1) % 30 == 0:
+                on_frames(30)
+        t0 = clock()
+        for f in features:
+            if f.key in encoders:
+                encoders.pop(f.key).close()
+                timings[f"encode {f.key}"] += clock() - t0
+                t0 = clock()
+    finally:
+        for c in cursors.values():
+            c.close()
+        for enc in encoders.values():
+            enc.close()
+    if on_frames is not None and n % 30:
+        on_frames(n % 30)
+    return timings
 
 
 def _needed_views(schema: RigSchema, features: list[VideoFeature]) -> list[ViewSpec]:

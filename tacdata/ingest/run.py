@@ -133,7 +133,12 @@ def ingest(
                 if isinstance(outcome, StagedEpisode):
                     index = session.append(outcome)
                     written.append(
-                        {"episode_index": index, "source_id": job.reader.episode_id, "frames": outcome.length}
+                        {
+                            "episode_index": index,
+                            "source_id": job.reader.episode_id,
+                            "frames": outcome.length,
+                            "timings": outcome.timings,
+                        }
                     )
                     warnings += [f"{job.reader.episode_id}: {w}" for w in outcome.warnings]
                     emit(
