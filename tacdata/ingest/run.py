@@ -108,7 +108,7 @@ def ingest(
     schema = _effective_schema(schema, opts)
     out = Path(out)
     started = time.monotonic()
-    readers = _discover(sources)
+    readers = _discover(sources, schema)
     videos = plan_video_features(schema, opts)
     report_path = Path(error_report) if error_report else out.with_name(out.name + ".errors.json")
     emit = progress or (lambda e: None)
@@ -233,14 +233,19 @@ def _effective_schema(schema: RigSchema, opts: IngestOptions) -> RigSchema:
     return replace(schema, alignment=alignment, document=doc)
 
 
-def _discover(sources: Sequence[Path]) -> list[EpisodeReader]:
+def _discover(sources: Sequence[Path], schema: RigSchema) -> list[EpisodeReader]:
     if isinstance(sources, str | Path):
         sources = [Path(sources)]
     if not sources:
         raise SourceError("no sources given; pass one or more raw session folders or files")
+    options = None
+    if schema.source.layout.value != "folder":
+        from tacdata.sources.messages.options import schema_source_options
+
+        options = schema_source_options(schema)
     readers: list[EpisodeReader] = []
     for src in sources:
-        found = list(open_episodes(Path(src)))
+        found = list(open_episodes(Path(src), options))
         if not found:
             raise SourceError(f"no episodes found under {src}", file=src)
         readers += found
