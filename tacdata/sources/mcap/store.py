@@ -22,6 +22,9 @@ from tacdata.sources.messages.store import RawMessage, TopicInfo
 __all__ = ["MAGIC", "McapStore"]
 
 MAGIC = b"\x89MCAP0\r\n"
+#: Decoders built by the default factories, shared across files with the same schema: building
+#: one (parsing a ROS 2 definition, a protobuf descriptor set) costs more than many decodes.
+_SHARED_DECODERS: dict[tuple[str, str, str, bytes], Callable[[bytes], Any]] = {}
 
 
 class McapStore:
@@ -290,11 +293,21 @@ class McapStore:
         channels, schemas = self._channels()
         channel = channels[channel_id]
         schema = schemas.get(channel.schema_id)
-        if self._factories is None:
+        key = (channel.message_encoding, schema.name, schema.encoding, schema.data) if schema else None
+        if key is not None and self._factories is None and key in _SHARED_DECODERS:
+            return _SHARED_DECODERS[key]
+        decoder = self._new_decoder(channel, schema)
+        if key is not None and self._factories is None:
+            _SHARED_DECODERS[key] = decoder
+        return decoder
+
+    def _new_decoder(self, channel: Any, schema: Any) -> Callable[[bytes], Any]:
+        factories = self._factories
+        if factories is None:
             from tacdata.sources.mcap.decoders import default_factories
 
-            self._factories = default_factories()
-        for factory in self._factories:
+            factories = default_factories()
+        for factory in factories:
             try:
                 decoder = factory.decoder_for(channel.message_encoding, schema)
             except Exception as exc:  # a factory that accepts but cannot parse the schema

@@ -50,17 +50,24 @@ def standard_typestore(ros_version: int) -> Any:
 def _own_typestore(connection: Any, typename: str) -> Any | None:
     """A typestore from the connection's embedded definition, or ``None`` when it has none."""
     from rosbags.interfaces import MessageDefinitionFormat
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
     msgdef = connection.msgdef
     if msgdef.format is MessageDefinitionFormat.NONE or not msgdef.data.strip():
         return None
+    return _typestore_from(msgdef.format is MessageDefinitionFormat.MSG, msgdef.data, typename)
+
+
+@cache
+def _typestore_from(is_msg: bool, data: str, typename: str) -> Any:
+    """Typestores are cached by definition: rosbags generates (and compiles) code per type."""
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
     store = get_typestore(Stores.EMPTY)
-    if msgdef.format is MessageDefinitionFormat.MSG:
-        store.register(get_types_from_msg(msgdef.data, typename))
+    if is_msg:
+        store.register(get_types_from_msg(data, typename))
     else:
         sep = "=" * 80 + "\n"
-        for part in msgdef.data.split(sep):
+        for part in data.split(sep):
             if part.strip():
                 text = part.split("\n", 1)[1] if part.startswith("IDL: ") else part
                 store.register(get_types_from_idl(text))
