@@ -1,0 +1,165 @@
+"""``--write-back``: add per-frame ``c_t``, kept mask and phase labels to dataset sources.
+
+Uses LeRobot's own dataset tools (``modify_features``), which write a new copy of the dataset;
+the copy replaces the original only once it is complete, so an interruption leaves the
+original untouched.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from tacdata.errors import DatasetError
+from tacdata.phases.contrasts import EpisodeContrast
+from tacdata.phases.dataset import TACDATA_FILE, DatasetEpisode
+from tacdata.phases.options import PhaseOptions
+from tacdata.phases.plan import Plan
+from tacdata.phases.segment import Phase
+from tacdata.phases.tables import read_episode_frames
+
+__all__ = ["C_T_FEATURE", "KEPT_FEATURE", "PHASE_FEATURE", "write_back_datasets"]
+
+#: Per-frame tactile activity (0 where undefined: ``t < lag`` or episode not analysed).
+C_T_FEATURE = "phases.c_t"
+#: Whether the frame enters the Q2 contrasts (``t >= lag``, no keyframe artifact).
+KEPT_FEATURE = "phases.kept"
+#: :class:`~tacdata.phases.Phase` code of the frame (-1: none / not analysed).
+PHASE_FEATURE = "phases.label"
+FEATURES = (C_T_FEATURE, KEPT_FEATURE, PHASE_FEATURE)
+
+
+def write_back_datasets(
+    plan: Plan, frames_path: Path, contrasts: Sequence[EpisodeContrast], *, options: PhaseOptions
+) -> list[Path]:
+    """Write the per-frame results into every dataset source of the run; returns those updated."""
+    analysed: dict[tuple[str, str], int] = {(c.source, c.episode): i for i, c in enumerate(contrasts)}
+    by_source: dict[str, dict[int, int]] = {}
+    for job in plan.jobs:
+        if isinstance(job.reader, DatasetEpisode):
+            row = analysed.get((job.source, job.episode))
+            episodes = by_source.setdefault(job.source, {})
+            if row is not None:
+                episodes[job.reader.index] = row
+    updated = []
+    for source, episodes in by_source.items():
+        write_back(Path(source), frames_path, episodes, options=options)
+        updated.append(Path(source))
+    return updated
+
+
+def write_back(root: Path, frames_path: Path, episodes: dict[int, int], *, options: PhaseOptions) -> None:
+    """Add (or replace) the phase features of one dataset.
+
+    Args:
+        root: Dataset root.
+        frames_path: ``frames.parquet`` of the run.
+        episodes: Dataset episode index to the run's ``episode_index`` in ``frames.parquet``.
+        options: Options of the run (recorded in ``meta/tacdata.json``).
+    """
+    from lerobot.datasets.dataset_tools import modify_features
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    c_t, kept, label = _per_row_values(root, frames_path, episodes)
+    dataset = LeRobotDataset(repo_id=_repo_id(root), root=root, video_backend="pyav")
+    present = [f for f in FEATURES if f in dataset.meta.features]
+    tmp = root.with_name(root.name + ".phases-tmp")
+    stripped = root.with_name(root.name + ".phases-strip")
+    for folder in (tmp, stripped):
+        shutil.rmtree(folder, ignore_errors=True)
+    try:
+        if present:  # LeRobot refuses to add a feature that exists: drop the old ones first
+            dataset = modify_features(
+                dataset, remove_features=present, output_dir=stripped, repo_id=dataset.repo_id
+            )
+        modify_features(
+            dataset,
+            add_features={
+                C_T_FEATURE: (c_t, {"dtype": "float32", "shape": (1,), "names": None}),
+                KEPT_FEATURE: (kept, {"dtype": "bool", "shape": (1,), "names": None}),
+                PHASE_FEATURE: (label, {"dtype": "int64", "shape": (1,), "names": None}),
+            },
+            output_dir=tmp,
+            repo_id=dataset.repo_id,
+        )
+    except (ValueError, KeyError, OSError) as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise DatasetError(f"write-back failed ({exc}); the dataset is unchanged", file=root) from exc
+    finally:
+        shutil.rmtree(stripped, ignore_errors=True)
+    _add_stats(tmp, {C_T_FEATURE: c_t, KEPT_FEATURE: kept, PHASE_FEATURE: label})
+    _carry_extra_meta(root, tmp, options)
+    old = root.with_name(root.name + ".phases-old")
+    shutil.rmtree(old, ignore_errors=True)
+    root.rename(old)
+    tmp.rename(root)
+    shutil.rmtree(old)
+
+
+def _per_row_values(
+    root: Path, frames_path: Path, episodes: dict[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Values in the row order LeRobot's tools walk: sorted data files, rows as stored."""
+    files = sorted((root / "data").glob("*/*.parquet"))
+    parts = [pq.read_table(f, columns=["episode_index", "frame_index"]) for f in files]
+    ep = np.concatenate([p.column("episode_index").to_numpy() for p in parts]).astype(np.int64)
+    frame = np.concatenate([p.column("frame_index").to_numpy() for p in parts]).astype(np.int64)
+    c_t = np.zeros(len(ep), dtype=np.float32)
+    kept = np.zeros(len(ep), dtype=bool)
+    label = np.full(len(ep), int(Phase.NONE), dtype=np.int64)
+    codes = {p.label: int(p) for p in Phase}
+    for dataset_index, row in episodes.items():
+        rows = read_episode_frames(frames_path, row).to_pydict()
+        n = len(rows["frame"])
+        at = np.flatnonzero((ep == dataset_index) & (frame < n))
+        f = frame[at]
+        values = np.asarray([0.0 if v is None else v for v in rows["c_t"]], dtype=np.float32)
+        c_t[at] = values[f]
+        kept[at] = np.asarray(rows["kept"], dtype=bool)[f]
+        label[at] = np.asarray([codes[v] for v in rows["phase"]], dtype=np.int64)[f]
+    return c_t, kept, label
+
+
+def _add_stats(root: Path, values: dict[str, np.ndarray]) -> None:
+    """Dataset statistics of the new features (LeRobot's own stats function and file format)."""
+    from lerobot.datasets.compute_stats import get_feature_stats
+    from lerobot.datasets.utils import load_stats, write_stats
+
+    stats = load_stats(root) or {}
+    for key, array in values.items():
+        stats[key] = get_feature_stats(array.astype(np.float64)[:, None], axis=0, keepdims=False)
+    write_stats(stats, root)
+
+
+def _carry_extra_meta(root: Path, tmp: Path, options: PhaseOptions) -> None:
+    """Copy tacdata's own metadata into the new copy and record what the new features mean."""
+    extra = root / TACDATA_FILE
+    data = json.loads(extra.read_text(encoding="utf-8")) if extra.is_file() else {}
+    data["phases"] = {
+        "features": {
+            C_T_FEATURE: "tactile activity c_t (8-bit units), 0 where undefined (t < lag, not analysed)",
+            KEPT_FEATURE: "frame enters the Q2 contrasts (t >= lag, no keyframe artifact)",
+            PHASE_FEATURE: "phase code",
+        },
+        "labels": {str(int(p)): p.label for p in Phase},
+        "options": options.as_dict(),
+    }
+    (tmp / TACDATA_FILE).write_text(json.dumps(data, indent=2), encoding="utf-8")
+    for item in (root / "meta").iterdir():
+        target = tmp / "meta" / item.name
+        if not target.exists():
+            (shutil.copytree if item.is_dir() else shutil.copy2)(item, target)
+
+
+def _repo_id(root: Path) -> str:
+    extra = root / TACDATA_FILE
+    if extra.is_file():
+        repo = json.loads(extra.read_text(encoding="utf-8")).get("repo_id")
+        if isinstance(repo, str):
+            return repo
+    return f"local/{root.name}"
