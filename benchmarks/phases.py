@@ -1,0 +1,212 @@
+"""``tacdata phases`` benchmark: the whole Q2 analysis against plain PyAV decoding.
+
+Records a synthetic session (plug episodes, tactile sensors at 480x640 like the real rig; the
+RGB cameras are small because phases never reads them), then, in the same run:
+
+1. the baseline: decode every tactile stream of the session to rgb24 with PyAV in one
+   process (PyAV's default decoder settings, as plain code would);
+2. ``run_phases`` with ``workers=1`` and ``workers=2`` (every output, figures included, and
+   again without figures);
+3. peak memory (``ru_maxrss`` of a fresh process) of ``analyse_episode`` on one episode and on
+   the same episode made four times longer (its tactile packets and gripper rows repeated,
+   remuxed without re-encoding), to show memory does not grow with episode length.
+
+Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
+4x / 1x ~ 1). Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 4] [--keep DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TACTILE = ("left_wrist_left_tactile", "left_wrist_right_tactile")
+JOINTS = "observation.state.joint_position"
+
+
+def record(root: Path, episodes: int, size: tuple[int, int]) -> Path:
+    """Record (once) the benchmark session."""
+    from tacdata.synth import SynthConfig, record_session
+
+    out = root / f"raw_{episodes}x{size[0]}x{size[1]}"
+    if not out.exists():
+        config = SynthConfig(
+            tasks=("plug",),
+            episodes=episodes,
+            seed=5,
+            rgb_size=(96, 128),
+            tactile_size=size,
+            second_third_view=False,
+        )
+        record_session(out, config, workers=2)
+    return out
+
+
+def tactile_videos(root: Path) -> list[Path]:
+    """Every tactile video of the session."""
+    return sorted(p for name in TACTILE for p in root.rglob(f"observation.image.{name}/video.mp4"))
+
+
+def decode_baseline(videos: list[Path]) -> tuple[float, int]:
+    """Plain PyAV: decode each stream to rgb24, nothing else (seconds, frames)."""
+    import av
+
+    start = time.perf_counter()
+    frames = 0
+    for path in videos:
+        with av.open(str(path)) as container:
+            for frame in container.decode(video=0):
+                frame.to_ndarray(format="rgb24")
+                frames += 1
+    return time.perf_counter() - start, frames
+
+
+def analysis(root: Path, out: Path, workers: int, figures: bool) -> float:
+    """Wall time of ``run_phases`` over the session."""
+    from tacdata.phases import run_phases
+
+    shutil.rmtree(out, ignore_errors=True)
+    start = time.perf_counter()
+    run_phases([root], out, workers=workers, figures=figures)
+    return time.perf_counter() - start
+
+
+def repeat_episode(src: Path, dst: Path, times: int) -> Path:
+    """A ``times`` longer copy of an episode: tactile packets remuxed ``times`` over, rows repeated."""
+    import av
+
+    dst.mkdir(parents=True)
+    shutil.copy(src / "metadata.json", dst / "metadata.json")
+    (dst / JOINTS).mkdir()
+    with (src / JOINTS / "data.csv").open() as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    with (dst / JOINTS / "data.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        period = float(body[1][0]) - float(body[0][0])
+        span = float(body[-1][0]) - float(body[0][0]) + period
+        for k in range(times):
+            for row in body:
+                w.writerow([f"{float(row[0]) + k * span:.3f}", *row[1:]])
+    for name in TACTILE:
+        folder = dst / f"observation.image.{name}"
+        folder.mkdir()
+        with av.open(str(src / f"observation.image.{name}" / "video.mp4")) as inp:
+            packets = [p for p in inp.demux(video=0) if p.size > 0]
+            vin = inp.streams.video[0]
+            with av.open(str(folder / "video.mp4"), "w") as out:
+                vout = out.add_stream_from_template(vin)
+                step = max(p.pts for p in packets) + (packets[1].pts - packets[0].pts)
+                for k in range(times):
+                    for p in packets:
+                        p.pts += step if k else 0
+                        p.dts += step if k else 0
+                        p.stream = vout
+                        out.mux(p)
+    return dst
+
+
+_MEMORY_SCRIPT = """
+import resource, sys
+from pathlib import Path
+from tacdata.phases import PhaseOptions, analyse_episode
+from tacdata.schema import default_schema
+from tacdata.sources.folder.reader import FolderEpisode
+schema = default_schema()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+a = analyse_episode(FolderEpisode(Path(sys.argv[1])), options=PhaseOptions(), gripper=schema.gripper,
+                    tactile_streams=[v.key for v in schema.tactile_views], fps=30.0)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(a.frames, before, after)
+"""
+
+
+def peak_memory(episode: Path) -> tuple[int, float, float]:
+    """(frames, MiB after imports, peak MiB) of a fresh process analysing one episode."""
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY_SCRIPT, str(episode)], capture_output=True, text=True, check=True
+    )
+    frames, before, after = out.stdout.split()
+    return int(frames), int(before) / 1024, int(after) / 1024
+
+
+def main() -> int:
+    """Run the benchmark and print its table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--size", default="480x640", help="tactile sensor size HxW")
+    parser.add_argument("--keep", type=Path, default=None, help="reuse/keep the recorded session here")
+    parser.add_argument("--repeats", type=int, default=2, help="runs per measurement (best is kept)")
+    args = parser.parse_args()
+    size = tuple(int(v) for v in args.size.split("x"))
+    work = args.keep or Path(tempfile.mkdtemp(prefix="tacdata-bench-phases-"))
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    root = record(work, args.episodes, size)  # type: ignore[arg-type]
+    print(f"session: {root} ({time.perf_counter() - t0:.0f} s to record)", flush=True)
+    videos = tactile_videos(root)
+    analysis(root, work / "warmup", 1, True)  # imports, page cache
+    best = {}
+    for _ in range(args.repeats):
+        for key, fn in (
+            ("decode", lambda: decode_baseline(videos)[0]),
+            ("w1", lambda: analysis(root, work / "out1", 1, True)),
+            ("w2", lambda: analysis(root, work / "out2", 2, True)),
+            ("w1_nofig", lambda: analysis(root, work / "out1", 1, False)),
+            ("w2_nofig", lambda: analysis(root, work / "out2", 2, False)),
+        ):
+            best[key] = min(best.get(key, float("inf")), fn())
+    _, frames = decode_baseline(videos)
+    episode = sorted(p.parent for p in root.rglob("metadata.json"))[0]
+    long = work / "long" / "episode_x4"
+    if not long.exists():
+        repeat_episode(episode, long, 4)
+    short_mem = peak_memory(episode)
+    long_mem = peak_memory(long)
+    results = {
+        "episodes": args.episodes,
+        "tactile_size": args.size,
+        "tactile_frames_decoded": frames,
+        "decode_s": round(best["decode"], 3),
+        "workers1_s": round(best["w1"], 3),
+        "workers2_s": round(best["w2"], 3),
+        "workers1_nofig_s": round(best["w1_nofig"], 3),
+        "workers2_nofig_s": round(best["w2_nofig"], 3),
+        "analysis_over_decode_workers1": round(best["w1"] / best["decode"], 3),
+        "analysis_over_decode_workers1_nofig": round(best["w1_nofig"] / best["decode"], 3),
+        "analysis_over_decode_workers2": round(best["w2"] / best["decode"], 3),
+        "speedup_workers2": round(best["w1"] / best["w2"], 3),
+        "speedup_workers2_nofig": round(best["w1_nofig"] / best["w2_nofig"], 3),
+        "memory_1x": {
+            "frames": short_mem[0],
+            "after_imports_mib": round(short_mem[1]),
+            "peak_mib": round(short_mem[2]),
+        },
+        "memory_4x": {
+            "frames": long_mem[0],
+            "after_imports_mib": round(long_mem[1]),
+            "peak_mib": round(long_mem[2]),
+        },
+        "memory_ratio_4x_over_1x": round(long_mem[2] / short_mem[2], 3),
+    }
+    print(json.dumps(results, indent=2))
+    ok = (
+        results["analysis_over_decode_workers1_nofig"] <= 1.3
+        and results["speedup_workers2_nofig"] >= 1.7
+        and results["memory_ratio_4x_over_1x"] <= 1.1
+    )
+    if args.keep is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
