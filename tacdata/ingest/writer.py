@@ -208,6 +208,7 @@ class DatasetWriter:
             )
             if current.is_file() and _extradata(current) != _extradata(tmp):
                 ds.meta.info["video_files_size_in_mb"] = 0  # forces LeRobot to open a new file
+        _quiet()
         try:
             return ds._save_episode_video(key, ep, temp_path=tmp)
         finally:
