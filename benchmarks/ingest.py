@@ -243,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
     shutil.rmtree(runs, ignore_errors=True)
     runs.mkdir(parents=True)
     cores = os.cpu_count() or 1
+    import lerobot.datasets.lerobot_dataset  # every run below starts with lerobot imported
+
     print(f"timing on {cores} cores ({len(episodes)} episodes):", flush=True)
     t_plain, n_plain = _timed("plain decode-tile-encode", plain, episodes, runs / "plain")
     t_tac1, (n_tac, _) = _timed("tacdata ingest, 1 worker", tacdata_ingest, session, runs / "tacdata1", 1)

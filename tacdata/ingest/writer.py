@@ -86,11 +86,28 @@ class DatasetWriter:
         }
 
     def _open(self) -> Any:
+        """A LeRobot writer resumed on the dataset's metadata, without loading its frames.
+
+        ``LeRobotDataset(...)`` would convert every data file into an Arrow cache on each
+        commit; appending needs only the metadata, so the writer is set up as
+        ``LeRobotDataset.create`` sets it up, on the loaded ``LeRobotDatasetMetadata``.
+        """
         _quiet()
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 
         try:
-            return LeRobotDataset(self.repo_id, root=self.root, video_backend="pyav")
+            meta = LeRobotDatasetMetadata(self.repo_id, root=self.root)
+            ds = LeRobotDataset.__new__(LeRobotDataset)
+            ds.meta, ds.repo_id, ds.root, ds.revision = meta, meta.repo_id, meta.root, None
+            ds.tolerance_s, ds.image_writer, ds.batch_encoding_size = 1e-4, None, 1
+            ds.episodes_since_last_encoding, ds.vcodec, ds._encoder_threads = 0, "libsvtav1", None
+            ds.episode_buffer, ds.episodes, ds.hf_dataset = None, None, None
+            ds.image_transforms, ds.delta_timestamps, ds.delta_indices = None, None, None
+            ds._absolute_to_relative_idx, ds.video_backend = None, "pyav"
+            ds.writer, ds.latest_episode, ds._current_file_start_frame = None, None, None
+            ds._lazy_loading, ds._recorded_frames = False, meta.total_frames
+            ds._writer_closed_for_reading, ds._streaming_encoder = False, None
+            return ds
         except Exception as exc:  # LeRobot raises many unrelated types on a broken dataset
             raise DatasetError(
                 f"cannot open the existing dataset to append ({type(exc).__name__}: {exc}); "
