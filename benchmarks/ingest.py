@@ -203,6 +203,7 @@ def _loop_episode(src: Path, dst: Path, minutes: float) -> int:
                         p.stream = os_
                         p.time_base = vs.time_base  # muxing rescales packets in place
                         p.pts = p.dts = (k * len(packets) + j) * step
+                        p.duration = step
                         out.mux(p)
     return n * loops
 
@@ -229,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", default="480x640", help="camera and tactile size HxW")
     parser.add_argument("--minutes", type=float, default=10.0, help="length of the memory-test episode")
     parser.add_argument("--quick", action="store_true", help="skip the copy-mode and memory measurements")
+    parser.add_argument("--memory-only", action="store_true", help="only the long-episode memory measurement")
     parser.add_argument("--memory-child", nargs=2, type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.memory_child:
@@ -242,6 +244,16 @@ def main(argv: list[str] | None = None) -> int:
     runs = work / "runs"
     shutil.rmtree(runs, ignore_errors=True)
     runs.mkdir(parents=True)
+    if not args.memory_only:
+        _timing(session, episodes, runs, quick=args.quick)
+    if not args.quick:
+        _memory(work, episodes, runs, args.minutes)
+    if args.keep is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+def _timing(session: Path, episodes: list[Path], runs: Path, *, quick: bool) -> None:
     cores = os.cpu_count() or 1
     import lerobot.datasets.lerobot_dataset  # every run below starts with lerobot imported
 
@@ -266,8 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         f"  lerobot default / plain      {t_lr / t_plain:5.2f}x,  "
         f"lerobot streaming / plain {t_stream / t_plain:5.2f}x"
     )
-    if args.quick:
-        return 0
+    if quick:
+        return
     print("tactile view features, copy vs encode (x265 GOP 120 re-encode):", flush=True)
     from tacdata.ingest import TactileMode
     from tacdata.video.encode import VideoSettings
@@ -289,10 +301,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         rmx = sum(v for e in written for k, v in e["timings"].items() if k.startswith("remux"))
         print(f"    tactile encode {enc:6.2f} s, remux {rmx:5.2f} s")
-    print(f"peak memory, one {args.minutes:g}-minute episode (fresh process, workers 1):", flush=True)
+
+
+def _memory(work: Path, episodes: list[Path], runs: Path, minutes: float) -> None:
+    print(f"peak memory, one {minutes:g}-minute episode (fresh process, workers 1):", flush=True)
     long_src = work / "long" / "episode_long"
     if not long_src.exists():
-        frames = _loop_episode(episodes[0], long_src, args.minutes)
+        frames = _loop_episode(episodes[0], long_src, minutes)
         print(f"  built {frames} frames by looping episode 0", flush=True)
     out = runs / "long"
     got = subprocess.run(
@@ -307,9 +322,6 @@ def main(argv: list[str] | None = None) -> int:
         f"peak RSS {stats['hwm_kib'] / 1024:.0f} MiB (target < 2048)"
     )
     print(f"  frames kept: {frames_ok(out)}")
-    if args.keep is None:
-        shutil.rmtree(work, ignore_errors=True)
-    return 0
 
 
 if __name__ == "__main__":
