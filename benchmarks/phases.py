@@ -115,22 +115,31 @@ def repeat_episode(src: Path, dst: Path, times: int) -> Path:
 
 
 _MEMORY_SCRIPT = """
-import resource, sys
+import sys
 from pathlib import Path
 from tacdata.phases import PhaseOptions, analyse_episode
 from tacdata.schema import default_schema
 from tacdata.sources.folder.reader import FolderEpisode
+
+def hwm():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+
 schema = default_schema()
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-a = analyse_episode(FolderEpisode(Path(sys.argv[1])), options=PhaseOptions(), gripper=schema.gripper,
+reader = FolderEpisode(Path(sys.argv[1]))
+reader.read_table(schema.gripper.key)  # warm the CSV reader's one-off allocations
+before = hwm()
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")  # reset the high-water mark to the current RSS
+a = analyse_episode(reader, options=PhaseOptions(), gripper=schema.gripper,
                     tactile_streams=[v.key for v in schema.tactile_views], fps=30.0)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(a.frames, before, after)
+print(a.frames, before, hwm())
 """
 
 
 def peak_memory(episode: Path) -> tuple[int, float, float]:
-    """(frames, MiB after imports, peak MiB) of a fresh process analysing one episode."""
+    """(frames, peak MiB before the analysis, peak MiB during it) of a fresh process."""
     out = subprocess.run(
         [sys.executable, "-c", _MEMORY_SCRIPT, str(episode)], capture_output=True, text=True, check=True
     )

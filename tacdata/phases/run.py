@@ -63,6 +63,7 @@ def iter_outcomes(
     # forkserver: workers fork from a clean server, never from a parent holding decoder or
     # OpenCV thread locks (a plain fork can deadlock there)
     context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["tacdata.phases.run"])  # workers start with imports done
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         yield from pool.map(_analyse_star, args)
 
