@@ -196,13 +196,13 @@ def main() -> int:
         "speedup_workers2_nofig": round(best["w1_nofig"] / best["w2_nofig"], 3),
         "memory_1x": {
             "frames": short_mem[0],
-            "after_imports_mib": round(short_mem[1]),
-            "peak_mib": round(short_mem[2]),
+            "before_mib": round(short_mem[1]),
+            "peak_mib": round(short_mem[2], 1),
         },
         "memory_4x": {
             "frames": long_mem[0],
-            "after_imports_mib": round(long_mem[1]),
-            "peak_mib": round(long_mem[2]),
+            "before_mib": round(long_mem[1]),
+            "peak_mib": round(long_mem[2], 1),
         },
         "memory_ratio_4x_over_1x": round(long_mem[2] / short_mem[2], 3),
     }
