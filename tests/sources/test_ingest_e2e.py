@@ -136,3 +136,23 @@ def test_real_rosbag2_mcap_ingested(external: Path, tmp_path: Path) -> None:
     assert data["observation.state"].shape == (15, 4)
     report = check_dataset(out)
     assert not report.errors, report.errors
+
+
+def test_phases_same_from_mcap_and_folder(
+    synth_session: Path, export: Callable[..., Path], tmp_path: Path
+) -> None:
+    """``tacdata phases`` on the MCAP export reports exactly what it reports on the folder session."""
+    from typer.testing import CliRunner
+
+    from tacdata.cli.main import app
+
+    runner = CliRunner()
+    summaries = []
+    for name, src, schema in (
+        ("folder", synth_session, []),
+        ("mcap", export("mcap_protobuf"), ["--schema", str(SCHEMAS / "flexiv_intac_mcap.yaml")]),
+    ):
+        result = runner.invoke(app, ["phases", str(src), "--out", str(tmp_path / name), *schema])
+        assert result.exit_code == 0, result.output
+        summaries.append(json.loads((tmp_path / name / "summary.json").read_text()))
+    assert summaries[0] == summaries[1]

@@ -114,3 +114,19 @@ def test_time_sources(fmt: str, publish: int, synth_session: Path, export: Calla
         ep = next(iter(open_episodes(export(fmt), {"time_sources": {topic: source}})))
         assert np.array_equal(ep.frame_times_ns(topic) - stamps, np.full(len(stamps), offset)), source
         assert next(iter(ep.iter_frames(topic))).time_ns == stamps[0] + offset
+
+
+@pytest.mark.parametrize("fmt", ["mcap_ros2", "mcap_protobuf", "bag1", "bag2_sqlite3", "bag2_mcap"])
+def test_episodes_pickle_for_worker_processes(fmt: str, export: Callable[..., Path]) -> None:
+    """Process pools (ingest --workers, phases) send readers to workers: they must pickle, used or not."""
+    import pickle
+
+    ep = next(iter(open_episodes(export(fmt))))
+    rows = len(ep.read_table("/joint_states"))
+    next(iter(ep.iter_frames("/cameras/left_wrist_left_tactile")))
+    clone = pickle.loads(pickle.dumps(ep))
+    assert len(clone.read_table("/joint_states")) == rows
+    assert np.array_equal(
+        clone.frame_times_ns("/cameras/left_wrist_left_tactile"),
+        ep.frame_times_ns("/cameras/left_wrist_left_tactile"),
+    )

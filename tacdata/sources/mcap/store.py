@@ -80,6 +80,14 @@ class McapStore:
     def path(self) -> Path:
         return self._path
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without decoders and caches (process pools send readers to workers)."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("summary", "_scan")}
+        state["_decoders"] = {}
+        if state["_factories"] is not None:
+            state["_factories"] = None  # factories hold generated classes; rebuilt on use
+        return state
+
     # -- index -----------------------------------------------------------------------------
 
     @cached_property

@@ -75,6 +75,10 @@ class MessageEpisode:
         """Log-time window ``(start_ns, stop_ns)`` of the episode within its recording."""
         return self._window
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the prefetched tables and times (rebuilt on first read)."""
+        return {**self.__dict__, "_prefetched": None}
+
     def __repr__(self) -> str:
         return f"MessageEpisode({self._store.path}, {self._id!r})"
 

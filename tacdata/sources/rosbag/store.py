@@ -48,7 +48,7 @@ class BagStore:
         self._ros1 = Ros1Decoders()
         self._factories = [self._ros1, Ros2Decoders()]
         with self._open() as reader:
-            self._connections = list(reader.connections)
+            self._connections = [c._replace(owner=None) for c in reader.connections]
             self._start = _safe_int(lambda: reader.start_time)
             self._end = _safe_int(lambda: reader.end_time)
             self._count = _safe_int(lambda: reader.message_count)
@@ -73,6 +73,10 @@ class BagStore:
     @property
     def path(self) -> Path:
         return self._path
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without cached decoders (closures); process pools send readers to workers."""
+        return {**self.__dict__, "_decoders": {}}
 
     def topics(self) -> dict[str, TopicInfo]:
         out: dict[str, TopicInfo] = {}
