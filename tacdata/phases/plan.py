@@ -137,14 +137,20 @@ def plan_sources(
 
     plan = Plan()
     raw_rig: PhaseRig | None = None
+    options: dict[str, Any] | None = None
     for src in sources:
         path = Path(src)
         if is_dataset(path):
             plan_dataset(path, plan, schema=None if schema is None else resolve_schema(schema))
             continue
         if raw_rig is None:
-            raw_rig = PhaseRig.from_schema(resolve_schema(schema))
-        readers = sorted(open_episodes(path), key=lambda r: r.episode_id)
+            rig_schema = resolve_schema(schema)
+            raw_rig = PhaseRig.from_schema(rig_schema)
+            if rig_schema.source.layout.value != "folder":
+                from tacdata.sources.messages.options import schema_source_options
+
+                options = schema_source_options(rig_schema)
+        readers = sorted(open_episodes(path, options), key=lambda r: r.episode_id)
         for reader in readers:
             try:
                 task = task_of(reader.metadata(), raw_rig.task, episode=reader.episode_id)
