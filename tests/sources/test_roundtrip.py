@@ -130,3 +130,23 @@ def test_episodes_pickle_for_worker_processes(fmt: str, export: Callable[..., Pa
         clone.frame_times_ns("/cameras/left_wrist_left_tactile"),
         ep.frame_times_ns("/cameras/left_wrist_left_tactile"),
     )
+
+
+@pytest.mark.parametrize("name", ["left_wrist_left_tactile", "third_view"])
+def test_packets_remux_to_mp4_bit_exact(name: str, export: Callable[..., Path], tmp_path: Path) -> None:
+    """Copy mode: packets into an MP4 decode to the same frames and keyframes, no re-encode."""
+    import av
+
+    from tacdata.sources.messages.remux import write_packets_mp4
+
+    ep = next(iter(open_episodes(export("mcap_ros2" if "tactile" in name else "mcap_protobuf"))))
+    topic = f"/cameras/{name}"
+    n = write_packets_mp4(
+        ep.iter_packets(topic), tmp_path / "copy.mp4", fps=30, frames=len(ep.frame_times_ns(topic))
+    )
+    with av.open(str(tmp_path / "copy.mp4")) as c:
+        decoded = [(f.to_ndarray(format="rgb24"), f.key_frame) for f in c.decode(c.streams.video[0])]
+    frames = list(ep.iter_frames(topic))
+    assert len(decoded) == len(frames) == n
+    for f, (image, key) in zip(frames, decoded, strict=True):
+        assert np.array_equal(f.image, image) and f.keyframe == bool(key)
