@@ -6,7 +6,6 @@ folder's (raw images, remuxed packets) and within JPEG tolerance where a camera 
 
 from __future__ import annotations
 
-import inspect
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -29,21 +28,6 @@ CASES = {
     "bag1": ("flexiv_intac_rosbag.yaml", True),
     "bag2_sqlite3": ("flexiv_intac_rosbag.yaml", True),
 }
-
-
-def _ingest_passes_source_options() -> bool:
-    """Whether ``ingest`` hands the schema's source options (markers, time sources) to readers."""
-    import tacdata.ingest.run as run
-
-    return "schema_source_options" in inspect.getsource(run)
-
-
-needs_options = pytest.mark.xfail(
-    not _ingest_passes_source_options(),
-    reason="ingest does not yet pass schema source options to open_episodes "
-    "(tacdata.sources.messages.schema_source_options)",
-    strict=True,
-)
 
 
 def _ingest(sources: list[Path], schema_file: str | None, out: Path) -> Path:
@@ -105,7 +89,6 @@ def test_same_dataset_from_every_format(
     assert worst < (3.0 if jpeg else 1e-9), worst
 
 
-@needs_options
 def test_split_recording_ingested_as_episodes(
     synth_session: Path, export: Callable[..., Path], tmp_path: Path
 ) -> None:
@@ -122,7 +105,6 @@ def test_split_recording_ingested_as_episodes(
         assert np.array_equal(got[column], ref[column]), column
 
 
-@needs_options
 @pytest.mark.external
 def test_real_rosbag2_mcap_ingested(external: Path, tmp_path: Path) -> None:
     """rerun's ``ros2 bag record`` file with the schema written for it from ``tacdata inspect``."""
