@@ -70,7 +70,7 @@ class TinyTacPAC(nn.Module):
     ) -> None:
         super().__init__()
         self.geo, self.dim, self.heads, self.horizon = geometry, dim, 4, horizon
-        self.register_buffer("tactile_idx", torch.as_tensor(geometry.tactile_indices[:32]))  # first frame
+        self.register_buffer("tactile_idx", torch.as_tensor(geometry.tactile_indices))  # whole horizon
         self.video_in = nn.Linear(3, dim)
         self.video_pos = nn.Parameter(torch.randn(geometry.num_tokens, dim) * 0.02)
         self.video_out = nn.Linear(dim, 3)
