@@ -28,14 +28,14 @@ TABLES = {
 def _workload(root: Path, options: dict | None) -> int:
     """Read every episode as ingest does; return the number of frames decoded."""
     from tacdata.sources import StreamKind, open_episodes
+    from tacdata.sources.folder import FolderEpisode
 
     frames = 0
     for ep in open_episodes(root, options):
-        tables = TABLES["folder" if ep.root.is_dir() and not ep.root.suffix and (ep.root / "metadata.json").exists() else "messages"]
-        for name in tables:
+        for name in TABLES["folder" if isinstance(ep, FolderEpisode) else "messages"]:
             ep.read_table(name)
         for info in ep.streams():
-            if info.kind is StreamKind.TABLE or not (info.name.startswith("/cameras/") or info.path.suffix == ".mp4"):
+            if info.kind is StreamKind.TABLE:
                 continue
             ep.frame_times_ns(info.name)
             frames += sum(1 for _ in ep.iter_frames(info.name))
@@ -58,8 +58,13 @@ def main(argv: list[str] | None = None) -> int:
     session = work / "folder"
     if not session.exists():
         print(f"recording {args.episodes} episodes at {w}x{h} ...", flush=True)
-        record_session(session, SynthConfig(tasks=("plug",), episodes=args.episodes, seed=1, rgb_size=(h, w),
-                                            tactile_size=(h, w)), workers=2)
+        record_session(
+            session,
+            SynthConfig(
+                tasks=("plug",), episodes=args.episodes, seed=1, rgb_size=(h, w), tactile_size=(h, w)
+            ),
+            workers=2,
+        )
     exports: dict[str, Callable[[Path], object]] = {
         "mcap protobuf": lambda o: export_mcap(session, o, encoding="protobuf", images="packets"),
         "mcap ros2": lambda o: export_mcap(session, o, encoding="ros2", images="packets"),
@@ -81,8 +86,10 @@ def main(argv: list[str] | None = None) -> int:
             frames[name] = _workload(root, None)
             best[name] = min(best.get(name, float("inf")), time.perf_counter() - t0)
     base = best["folder"]
-    print(f"read + decode {frames['folder']} frames ({args.episodes} episodes, 5 cameras, {w}x{h}), best of "
-          f"{args.repeat}:")
+    print(
+        f"read + decode {frames['folder']} frames ({args.episodes} episodes, 5 cameras, {w}x{h}), best of "
+        f"{args.repeat}:"
+    )
     worst = 0.0
     for name, seconds in best.items():
         ratio = seconds / base
