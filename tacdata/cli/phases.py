@@ -95,6 +95,7 @@ def phases(
                 write_back=write_back,
                 progress=progress,
                 warn=lambda message: typer.secho(f"warning: {message}", err=True, fg=typer.colors.YELLOW),
+                on_plan=lambda n: setattr(bar, "total", n),
             )
         except TacdataError as exc:
             fail(exc)

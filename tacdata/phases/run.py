@@ -26,6 +26,8 @@ __all__ = ["Outcome", "analyse_job", "iter_outcomes", "run_phases", "write_outpu
 SUMMARY_FILE = "summary.json"
 ERRORS_FILE = "errors.json"
 RUN_FILE = "run.json"
+#: Warn when keyframe-artifact removal drops more than this fraction of candidate frames.
+MAX_DROPPED_FRACTION = 0.10
 
 #: What one episode yields: its analysis, or why it failed.
 Outcome = EpisodeAnalysis | EpisodeFailure
@@ -81,6 +83,7 @@ def run_phases(
     write_back: bool = False,
     progress: Callable[[Outcome], None] | None = None,
     warn: Callable[[str], None] | None = None,
+    on_plan: Callable[[int], None] | None = None,
 ) -> Summary:
     """Analyse every episode of ``sources`` and write the Q2 outputs into ``out_dir``.
 
@@ -101,6 +104,7 @@ def run_phases(
         write_back: Add per-frame ``c_t``, kept mask and phase labels to each dataset source.
         progress: Called with each episode's outcome as it finishes.
         warn: Called with each warning (GOP too short, canvas only, ...).
+        on_plan: Called with the number of episodes to analyse, before the first one starts.
 
     Raises:
         TacdataError: A source cannot be opened or the schema is invalid.
@@ -112,8 +116,20 @@ def run_phases(
     for message in plan.warnings:
         if warn is not None:
             warn(message)
+    if on_plan is not None:
+        on_plan(len(plan.jobs))
     outcomes = iter_outcomes(plan.jobs, options=options, workers=workers, decode_threads=decode_threads)
     summary, contrasts, failures = write_outputs(out, outcomes, plan=plan, options=options, progress=progress)
+    dropped = summary.keyframe_dropped_fraction
+    if dropped is not None and dropped > MAX_DROPPED_FRACTION:
+        message = (
+            f"keyframe-artifact removal dropped {dropped:.1%} of candidate frames (the paper: 1.7% with a "
+            "keyframe every 120 frames); the tactile streams have short GOPs or many scene-cut "
+            "keyframes, so few frames are left for the contrasts"
+        )
+        plan.warnings.append(message)
+        if warn is not None:
+            warn(message)
     drawn: list[str] = []
     if figures:
         from tacdata.phases.figures import draw_figures

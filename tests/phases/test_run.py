@@ -316,3 +316,20 @@ def test_a_corrupt_episode_is_reported_and_the_rest_analysed(plug_session: Path,
     errors = json.loads((out / "errors.json").read_text())
     assert [e["episode"] for e in errors] == ["2025-01-15/operator_a/episode_0001"]
     assert errors[0]["error"] == "DecodeError" and "corrupt or truncated" in errors[0]["message"]
+
+
+def test_gop_2_streams_warn_that_nothing_is_left(episode_factory, tmp_path: Path) -> None:
+    from tests.phases.conftest import LEFT, RIGHT, flat_frames
+    from tests.phases.test_segment import grasp
+
+    width = grasp(30)
+    views = {LEFT: flat_frames(range(len(width))), RIGHT: flat_frames(range(len(width)))}
+    ep = episode_factory(width_mm=width, views=views, gop=2)
+    warnings: list[str] = []
+    summary = run_phases([ep.parent], tmp_path / "q2", warn=warnings.append)
+    assert summary.episodes == 1 and summary.frames == 0
+    assert summary.keyframe_dropped_fraction == 1.0
+    assert summary.phases["transition"].ratio_mean is None
+    assert "keyframe-artifact removal dropped 100.0% of candidate frames" in warnings[0]
+    assert warnings[0] in json.loads((tmp_path / "q2" / "run.json").read_text())["warnings"]
+    assert "## Warnings" in (tmp_path / "q2" / "report.md").read_text()
