@@ -26,14 +26,25 @@ _OP_MESSAGE = 0x05
 
 
 def indexed_messages(
-    f: IO[bytes], summary: Any, channel_ids: set[int] | None, *, path: Path
+    f: IO[bytes],
+    summary: Any,
+    channel_ids: set[int] | None,
+    *,
+    path: Path,
+    window: tuple[int, int] | None = None,
 ) -> Iterator[tuple[int, int, int, bytes]]:
     """``(channel_id, log_time, publish_time, data)`` of the wanted channels, in file order.
+
+    Chunks whose log-time range misses ``window`` (``[start_ns, stop_ns)``) are skipped unread.
 
     Raises:
         SourceError: A chunk is not where its index says, fails to decompress, or fails its CRC.
     """
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        if window is not None and (
+            index.message_end_time < window[0] or index.message_start_time >= window[1]
+        ):
+            continue
         listed = index.message_index_offsets
         if channel_ids is not None and listed and not channel_ids.intersection(listed):
             continue

@@ -245,23 +245,31 @@ class McapStore:
 
     # -- messages --------------------------------------------------------------------------
 
-    def messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
+    def messages(
+        self, topics: Collection[str] | None = None, *, window: tuple[int, int] | None = None
+    ) -> Iterator[RawMessage]:
         wanted = set(topics) if topics is not None else None
         summary = self.summary
         with self._path.open("rb") as f:
             if summary is not None and summary.chunk_indexes:
-                yield from self._indexed(f, wanted)
+                source = self._indexed(f, wanted, window)
             else:
-                yield from self._linear(f, wanted)
+                source = self._linear(f, wanted)
+            for raw in source:
+                if window is None or window[0] <= raw.log_time_ns < window[1]:
+                    yield raw
 
-    def _indexed(self, f: IO[bytes], wanted: set[str] | None) -> Iterator[RawMessage]:
+    def _indexed(
+        self, f: IO[bytes], wanted: set[str] | None, window: tuple[int, int] | None
+    ) -> Iterator[RawMessage]:
         from tacdata.sources.mcap.chunks import indexed_messages
 
         channels = self.summary.channels
         ids = None if wanted is None else {cid for cid, ch in channels.items() if ch.topic in wanted}
         if ids is not None and not ids:
             return
-        for cid, log_time, publish_time, data in indexed_messages(f, self.summary, ids, path=self._path):
+        chunks = indexed_messages(f, self.summary, ids, path=self._path, window=window)
+        for cid, log_time, publish_time, data in chunks:
             yield RawMessage(channels[cid].topic, cid, log_time, publish_time, data)
 
     def _linear(self, f: IO[bytes], wanted: set[str] | None) -> Iterator[RawMessage]:

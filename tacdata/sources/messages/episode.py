@@ -199,7 +199,7 @@ class MessageEpisode:
 
     def _raw(self, topic: str) -> Iterator[RawMessage]:
         window = self._window
-        for raw in self._store.messages([topic]):
+        for raw in self._store.messages([topic], window=window):
             if window is None or window[0] <= raw.log_time_ns < window[1]:
                 yield raw
 
@@ -305,7 +305,7 @@ class MessageEpisode:
 
     def _raw_many(self, topics: set[str]) -> Iterator[RawMessage]:
         window = self._window
-        for raw in self._store.messages(topics):
+        for raw in self._store.messages(topics, window=window):
             if window is None or window[0] <= raw.log_time_ns < window[1]:
                 yield raw
 

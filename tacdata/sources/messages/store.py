@@ -68,8 +68,14 @@ class MessageStore(Protocol):
         """Log time of the earliest message in nanoseconds (0 when empty)."""
         ...
 
-    def messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
-        """Raw messages of ``topics`` (all when ``None``) in recording order."""
+    def messages(
+        self, topics: Collection[str] | None = None, *, window: tuple[int, int] | None = None
+    ) -> Iterator[RawMessage]:
+        """Raw messages of ``topics`` (all when ``None``) in recording order.
+
+        ``window``: only messages logged in ``[start_ns, stop_ns)`` (stores skip whole chunks
+        outside it, so an episode of a long recording is read without scanning the rest).
+        """
         ...
 
     def decode(self, message: RawMessage) -> Any:

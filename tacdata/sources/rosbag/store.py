@@ -92,11 +92,13 @@ class BagStore:
     def start_ns(self) -> int:
         return self._start if self._count else 0
 
-    def messages(self, topics: Collection[str] | None = None) -> Iterator[RawMessage]:
+    def messages(
+        self, topics: Collection[str] | None = None, *, window: tuple[int, int] | None = None
+    ) -> Iterator[RawMessage]:
         wanted = set(topics) if topics is not None else None
         if self._plan is not None:
             try:
-                yield from self.messages_direct(wanted)
+                yield from self.messages_direct(wanted, window)
             except SourceError:
                 raise
             except Exception as exc:  # sqlite3 and rosbags errors on damaged storage files
@@ -104,13 +106,15 @@ class BagStore:
             return
         with self._open() as reader:
             try:
-                yield from self._iter(reader, wanted)
+                yield from self._iter(reader, wanted, window)
             except Exception as exc:  # rosbags raises ReaderError, sqlite3 errors on damaged bags
                 if isinstance(exc, SourceError):
                     raise
                 raise SourceError(f"bag is corrupt ({type(exc).__name__}: {exc})", file=self._path) from exc
 
-    def messages_direct(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+    def messages_direct(
+        self, wanted: set[str] | None, window: tuple[int, int] | None = None
+    ) -> Iterator[RawMessage]:
         """ROS 2 storage files read directly: no ``metadata.yaml`` re-parse, MCAP via fast chunks."""
         kind, paths, per_message = self._plan  # type: ignore[misc]
         key = {
@@ -127,7 +131,7 @@ class BagStore:
 
                 store = McapStore(path)
                 types = store.channel_types()
-                for raw in store.messages(topics):
+                for raw in store.messages(topics, window=window):
                     conn = key.get((raw.topic, types.get(raw.channel, "")))
                     if conn is not None:
                         data = _zstd_decompress(raw.data) if per_message else raw.data
@@ -140,19 +144,23 @@ class BagStore:
             try:
                 mine = [c for c in storage.connections if (c.topic, c.msgtype) in key]
                 if mine:
-                    for conn, t, data in storage.messages(mine, None, None):
+                    start, stop = window if window is not None else (None, None)
+                    for conn, t, data in storage.messages(mine, start, stop):
                         data = _zstd_decompress(data) if per_message else data
                         yield RawMessage(conn.topic, key[(conn.topic, conn.msgtype)], t, t, data)
             finally:
                 storage.close()
 
-    def _iter(self, reader: Any, wanted: set[str] | None) -> Iterator[RawMessage]:
+    def _iter(
+        self, reader: Any, wanted: set[str] | None, window: tuple[int, int] | None = None
+    ) -> Iterator[RawMessage]:
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not conns:
             return
         storages = getattr(getattr(reader, "storage", None), "storages", None)
+        start, stop = window if window is not None else (None, None)
         if self.ros_version == 1 or not storages:
-            for conn, t, data in reader.messages(connections=conns):
+            for conn, t, data in reader.messages(connections=conns, start=start, stop=stop):
                 yield RawMessage(conn.topic, _conn_key(conn), t, t, data)
             return
         # A ROS 2 bag folder: read each storage file directly, matching its connections to the
@@ -164,7 +172,7 @@ class BagStore:
             mine = [c for c in storage.connections if (c.topic, c.msgtype) in key]
             if not mine:
                 continue
-            for conn, t, data in storage.messages(mine, None, None):
+            for conn, t, data in storage.messages(mine, start, stop):
                 if per_message:
                     data = _zstd_decompress(data)
                 yield RawMessage(conn.topic, key[(conn.topic, conn.msgtype)], t, t, data)
