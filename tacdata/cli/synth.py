@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
@@ -37,6 +38,16 @@ def synth(
     ] = True,
     operators: Annotated[int, typer.Option(help="Spread episodes over this many operator folders.")] = 1,
     workers: Annotated[int, typer.Option(help="Episodes recorded in parallel.")] = 1,
+    export: Annotated[
+        list[str],
+        typer.Option(
+            "--export",
+            "-x",
+            help="Also write the session as: "
+            + ", ".join(EXPORT_FORMATS)
+            + " (repeatable; into OUT-<format>/).",
+        ),
+    ] = [],  # noqa: B006
 ) -> None:
     """Record a synthetic Flexiv + InTac teleop session in the raw folder layout.
 
@@ -45,6 +56,12 @@ def synth(
     frames. Example: tacdata synth raw --task plug --task fruit --episodes 4 --seed 0
     """
     from tacdata.synth import PRESETS, SynthConfig, record_session
+
+    unknown = [f for f in export if f not in EXPORT_FORMATS]
+    if unknown:
+        raise typer.BadParameter(
+            f"unknown export format {unknown[0]!r}; choose from {', '.join(EXPORT_FORMATS)}"
+        )
 
     tasks = tuple(PRESETS) if "all" in task else tuple(task)
     try:
@@ -66,10 +83,43 @@ def synth(
             truths = record_session(out, config, workers=workers, progress=lambda t: bar.update(1))
     except TacdataError as exc:
         fail(exc)
+    for fmt in export:
+        target = out.with_name(f"{out.name}-{fmt}")
+        try:
+            EXPORT_FORMATS[fmt](out, target)
+        except TacdataError as exc:
+            fail(exc)
+        typer.echo(f"exported as {fmt} to {target}")
     frames = sum(t.frames for t in truths)
-    typer.echo(
-        f"wrote {len(truths)} episodes ({frames} frames) to {out}; truth: {out / 'ground_truth.json'}"
-    )
+    typer.echo(f"wrote {len(truths)} episodes ({frames} frames) to {out}; truth: {out / 'ground_truth.json'}")
+
+
+def _export_mcap(encoding: str) -> Callable[[Path, Path], object]:
+    def run(session: Path, out: Path) -> object:
+        from tacdata.synth.export_mcap import export_mcap
+
+        return export_mcap(session, out, encoding=encoding)  # type: ignore[arg-type]
+
+    return run
+
+
+def _export_bag(ros_version: int, storage: str = "sqlite3") -> Callable[[Path, Path], object]:
+    def run(session: Path, out: Path) -> object:
+        from tacdata.synth.export_rosbag import export_rosbag
+
+        return export_rosbag(session, out, ros_version=ros_version, storage=storage)  # type: ignore[arg-type]
+
+    return run
+
+
+#: ``--export`` formats: the same session re-written through tacdata's MCAP and bag exporters.
+EXPORT_FORMATS: dict[str, Callable[[Path, Path], object]] = {
+    "mcap-ros2": _export_mcap("ros2"),
+    "mcap-protobuf": _export_mcap("protobuf"),
+    "rosbag1": _export_bag(1),
+    "rosbag2": _export_bag(2),
+    "rosbag2-mcap": _export_bag(2, "mcap"),
+}
 
 
 def _size(text: str) -> tuple[int, int]:
