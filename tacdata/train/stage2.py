@@ -113,23 +113,18 @@ class Stage2Dataset(Stage1Dataset):
         if self.tactile_source == "canvas":
             both = self.frames(ep, self.index.canvas_key, np.concatenate([rows, now]))
             sample["frames"] = both[: len(rows)]
-            tactile = torch.stack(
-                [
-                    self._fit(both[len(rows) :, :, tl.y : tl.y + tl.h, tl.x : tl.x + tl.w])
-                    for tl in self._tiles
-                ],
-                dim=1,
-            )
+            now_frames = both[len(rows) :]
+            views = [now_frames[:, :, tl.y : tl.y + tl.h, tl.x : tl.x + tl.w] for tl in self._tiles]
         else:
             sample["frames"] = self.frames(ep, self.index.canvas_key, rows)
-            tactile = torch.stack([self._fit(self.frames(ep, key, now)) for key in self.tactile_keys], dim=1)
+            views = [self.frames(ep, key, now) for key in self.tactile_keys]
+        sample["tactile_now"] = self._stack_views(views)
         sample["frames_is_pad"] = torch.from_numpy(pad)
         for key in self.video_keys:
             sample[f"video.{key}"] = self.frames(ep, key, rows)
         steps = np.arange(self.spec.action_horizon)
         executed = steps[None, :] < m[:, None]
         valid = ~sample["actions_is_pad"].numpy()[None, :]
-        sample["tactile_now"] = tactile  # [K, V_tac, 3, h, w]
         sample["tactile_offset"] = torch.from_numpy(m.astype(np.int64))
         sample["executed_mask"] = torch.from_numpy(executed)
         sample["loss_mask"] = torch.from_numpy(~executed & valid)
@@ -139,11 +134,20 @@ class Stage2Dataset(Stage1Dataset):
             sample["writeback_mask"] = torch.from_numpy((steps[None, :] >= start[:, None]) & valid)
         return sample
 
-    def _fit(self, views: torch.Tensor) -> torch.Tensor:
-        """Stretch ``(K, 3, h, w)`` views to ``tactile_size`` like the canvas does (uint8)."""
+    def _stack_views(self, views: list[torch.Tensor]) -> torch.Tensor:
+        """``V`` views ``(K, 3, h, w)`` to ``(K, V, 3, H, W)`` at ``tactile_size``, channels last in memory.
+
+        Views are stretched like the canvas stretches tactile views (``fit_image``). Copies go
+        through numpy: a torch copy would wake its OpenMP pool, whose spinning threads slow
+        the decoder in the same process.
+        """
         h, w = self.tactile_size
-        if views.shape[-2:] == (h, w):
-            return views
-        hwc = views.permute(0, 2, 3, 1).numpy()
-        fitted = np.stack([fit_image(np.ascontiguousarray(v), w, h, Fit.STRETCH) for v in hwc])
-        return torch.from_numpy(fitted).permute(0, 3, 1, 2)
+        out = np.empty((views[0].shape[0], len(views), h, w, 3), dtype=np.uint8)
+        for v, view in enumerate(views):
+            hwc = view.permute(0, 2, 3, 1).numpy()
+            if hwc.shape[1:3] == (h, w):
+                out[:, v] = hwc
+            else:
+                for k, image in enumerate(hwc):
+                    out[k, v] = fit_image(np.ascontiguousarray(image), w, h, Fit.STRETCH)
+        return torch.from_numpy(out).permute(0, 1, 4, 2, 3)

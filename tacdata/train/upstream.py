@@ -101,15 +101,16 @@ def _stack(values: list[Any], key: str) -> Any:
 
 def _stack_tensors(values: list[torch.Tensor]) -> torch.Tensor:
     first = values[0]
-    perm = _storage_order(first)
-    if perm is None:
-        return torch.stack(values, out=_empty(first, [len(values), *first.shape]))
-    # Allocate in the samples' own memory order, then view it back in logical order.
+    perm = _storage_order(first) or list(range(first.dim()))
+    # Allocate in the samples' own memory order, then view it back in logical order. Copies
+    # go through numpy: torch's would wake its OpenMP pool, whose spinning threads slow the
+    # video decoder sharing the process (num_workers=0).
     out = _empty(first, [len(values), *(first.shape[d] for d in perm)])
+    out_np = out.numpy()
     for i, v in enumerate(values):
-        out[i].copy_(v.permute(*perm))
+        out_np[i] = v.permute(perm).numpy()
     inverse = [0] + [1 + perm.index(d) for d in range(first.dim())]
-    return out.permute(*inverse)
+    return out.permute(inverse)
 
 
 def _empty(like: torch.Tensor, shape: list[int]) -> torch.Tensor:
