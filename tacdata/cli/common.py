@@ -23,5 +23,7 @@ def fail(exc: TacdataError, code: int = EXIT_USAGE) -> NoReturn:
 
 
 def progress_bar(total: int | None, desc: str, unit: str = "it") -> tqdm:
-    """A tqdm bar on stderr, silent when stderr is not a terminal and CI is set."""
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=False)
+    """A tqdm bar on stderr; silent when stderr is not a terminal (logs, CI)."""
+    return tqdm(
+        total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=False, disable=None
+    )
