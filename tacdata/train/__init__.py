@@ -21,7 +21,13 @@ from tacdata.train.normalize import (
     to_relative,
     unnormalize_actions,
 )
-from tacdata.train.split import EpisodeSplit, TransitionWeightedSampler, split_episodes, transition_weights
+from tacdata.train.split import (
+    EpisodeSplit,
+    TransitionWeightedSampler,
+    split_episodes,
+    transition_sampler,
+    transition_weights,
+)
 
 _LAZY = {
     "Stage1Dataset": "tacdata.train.stage1",
@@ -58,6 +64,7 @@ __all__ = [
     "to_absolute",
     "to_relative",
     "to_upstream",
+    "transition_sampler",
     "transition_weights",
     "unnormalize_actions",
 ]

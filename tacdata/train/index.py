@@ -24,6 +24,8 @@ from tacdata.errors import DatasetError, TacdataError
 __all__ = ["DatasetIndex", "EpisodeInfo", "VideoFeature"]
 
 DEFAULT_CANVAS_KEY = "observation.images.canvas"
+#: Per-frame phase code written back by ``tacdata phases --write-back`` (``Phase`` values).
+PHASE_FEATURE = "phases.label"
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,8 @@ class DatasetIndex:
         videos: Video features and what each shows.
         state_key: Feature holding the state.
         action_key: Feature holding the action.
+        phase: ``(N,)`` int64 phase code per row (``tacdata.phases.Phase``), or ``None`` when
+            phases were not written back.
     """
 
     root: Path
@@ -82,6 +86,7 @@ class DatasetIndex:
     videos: dict[str, VideoFeature]
     state_key: str
     action_key: str
+    phase: np.ndarray | None = None
 
     @classmethod
     def open(
@@ -133,6 +138,9 @@ class DatasetIndex:
         action = _column(table, action_key)[order].astype(np.float32)
         timestamp = _column(table, "timestamp")[order].astype(np.float32).astype(np.float64)
         task_index = _column(table, "task_index")[order].astype(np.int64)
+        phase = None
+        if PHASE_FEATURE in features:
+            phase = _column(table, PHASE_FEATURE).reshape(len(rows), -1)[order, 0].astype(np.int64)
         tasks = {
             int(i): str(name)
             for name, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)
@@ -161,6 +169,7 @@ class DatasetIndex:
             videos=videos,
             state_key=state_key,
             action_key=action_key,
+            phase=phase,
         )
 
     def names(self, key: str) -> list[str] | None:

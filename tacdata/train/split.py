@@ -9,12 +9,23 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tacdata.errors import DatasetError
 
-__all__ = ["EpisodeSplit", "TransitionWeightedSampler", "split_episodes", "transition_weights"]
+__all__ = [
+    "TRANSITION",
+    "EpisodeSplit",
+    "TransitionWeightedSampler",
+    "split_episodes",
+    "transition_sampler",
+    "transition_weights",
+]
+
+#: Code of the ``transition`` phase in the written-back ``phases.label`` feature.
+TRANSITION = 1
 
 
 @dataclass(frozen=True)
@@ -91,3 +102,30 @@ class TransitionWeightedSampler:
     def __iter__(self) -> Iterator[int]:
         rng = np.random.default_rng([self.seed, self.epoch])
         yield from (int(i) for i in rng.choice(len(self._p), size=self.num_samples, p=self._p))
+
+
+def transition_sampler(
+    dataset: Any,
+    *,
+    transition_weight: float = 4.0,
+    num_samples: int | None = None,
+    seed: int = 0,
+) -> TransitionWeightedSampler:
+    """A sampler over a Stage-1/Stage-2 dataset that favours chunks starting in a transition.
+
+    Needs the phase labels written back into the dataset (``tacdata phases DATASET --out DIR
+    --write-back``); frames labelled ``transition`` get ``transition_weight``, others 1.
+
+    Raises:
+        DatasetError: The dataset has no written-back phase labels.
+    """
+    phase = dataset.index.phase
+    if phase is None:
+        raise DatasetError(
+            "the dataset has no phase labels; run `tacdata phases DATASET --out DIR --write-back` first",
+            file=dataset.index.root,
+        )
+    weights = transition_weights(
+        phase[dataset.origin_rows] == TRANSITION, transition_weight=transition_weight
+    )
+    return TransitionWeightedSampler(weights, num_samples=num_samples, seed=seed)

@@ -163,6 +163,11 @@ class Stage1Dataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self._origin_row)
 
+    @property
+    def origin_rows(self) -> np.ndarray:
+        """Dataset row of each sample's chunk origin (``(len(self),)`` int64)."""
+        return self._origin_row
+
     def set_epoch(self, epoch: int) -> None:
         """Select the epoch (Stage 2 draws its offsets per epoch; Stage 1 ignores it)."""
         self.epoch = int(epoch)
