@@ -12,7 +12,8 @@ RGB cameras are small because phases never reads them), then, in the same run:
    remuxed without re-encoding), to show memory does not grow with episode length.
 
 Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
-4x / 1x ~ 1). Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 4] [--keep DIR]``.
+4x / 1x ~ 1). It also times the same decode split over two warm processes: the most two
+workers can gain on the machine at that moment (on a shared, loaded machine it is well below 2). Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 4] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -66,6 +67,17 @@ def decode_baseline(videos: list[Path]) -> tuple[float, int]:
                 frame.to_ndarray(format="rgb24")
                 frames += 1
     return time.perf_counter() - start, frames
+
+
+def _decode_one(path: Path) -> int:
+    return decode_baseline([path])[1]
+
+
+def decode_parallel(videos: list[Path], pool: object) -> float:
+    """The machine's ceiling for 2 workers: the same decode split over a warm 2-process pool."""
+    start = time.perf_counter()
+    list(pool.map(_decode_one, videos))  # type: ignore[attr-defined]
+    return time.perf_counter() - start
 
 
 def analysis(root: Path, out: Path, workers: int, figures: bool) -> float:
@@ -163,16 +175,23 @@ def main() -> int:
     print(f"session: {root} ({time.perf_counter() - t0:.0f} s to record)", flush=True)
     videos = tactile_videos(root)
     analysis(root, work / "warmup", 1, True)  # imports, page cache
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver"))
+    list(pool.map(_decode_one, videos[:2]))  # warm
     best = {}
     for _ in range(args.repeats):
         for key, fn in (
             ("decode", lambda: decode_baseline(videos)[0]),
+            ("decode2", lambda: decode_parallel(videos, pool)),
             ("w1", lambda: analysis(root, work / "out1", 1, True)),
             ("w2", lambda: analysis(root, work / "out2", 2, True)),
             ("w1_nofig", lambda: analysis(root, work / "out1", 1, False)),
             ("w2_nofig", lambda: analysis(root, work / "out2", 2, False)),
         ):
             best[key] = min(best.get(key, float("inf")), fn())
+    pool.shutdown()
     _, frames = decode_baseline(videos)
     episode = sorted(p.parent for p in root.rglob("metadata.json"))[0]
     long = work / "long" / "episode_x4"
@@ -185,6 +204,8 @@ def main() -> int:
         "tactile_size": args.size,
         "tactile_frames_decoded": frames,
         "decode_s": round(best["decode"], 3),
+        "decode_2_processes_s": round(best["decode2"], 3),
+        "decode_speedup_2_processes": round(best["decode"] / best["decode2"], 3),
         "workers1_s": round(best["w1"], 3),
         "workers2_s": round(best["w2"], 3),
         "workers1_nofig_s": round(best["w1_nofig"], 3),
