@@ -13,7 +13,8 @@ RGB cameras are small because phases never reads them), then, in the same run:
 
 Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
 4x / 1x ~ 1). It also times the same decode split over two warm processes: the most two
-workers can gain on the machine at that moment (on a shared, loaded machine it is well below 2). Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 4] [--keep DIR]``.
+workers can gain on the machine at that moment (on a shared, loaded machine it is well below 2).
+Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 8] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -162,7 +163,7 @@ def peak_memory(episode: Path) -> tuple[int, float, float]:
 def main() -> int:
     """Run the benchmark and print its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--size", default="480x640", help="tactile sensor size HxW")
     parser.add_argument("--keep", type=Path, default=None, help="reuse/keep the recorded session here")
     parser.add_argument("--repeats", type=int, default=2, help="runs per measurement (best is kept)")
