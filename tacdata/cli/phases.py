@@ -18,8 +18,13 @@ def phases(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created; outputs replaced).")],
     schema: Annotated[
-        Path | None,
-        typer.Option(help="Rig schema YAML for raw sources (default: the shipped Flexiv schema)."),
+        str | None,
+        typer.Option(
+            "--schema",
+            "-s",
+            help="Rig schema YAML or shipped name, for raw sources (default: flexiv_intac); "
+            "datasets use the schema stored with them unless this is given.",
+        ),
     ] = None,
     lag: Annotated[int, typer.Option(help="Frame lag k of c_t (paper: 1; robustness check: 5).", min=1)] = 1,
     per_task: Annotated[

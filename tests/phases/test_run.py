@@ -333,3 +333,11 @@ def test_gop_2_streams_warn_that_nothing_is_left(episode_factory, tmp_path: Path
     assert "keyframe-artifact removal dropped 100.0% of candidate frames" in warnings[0]
     assert warnings[0] in json.loads((tmp_path / "q2" / "run.json").read_text())["warnings"]
     assert "## Warnings" in (tmp_path / "q2" / "report.md").read_text()
+
+
+def test_cli_bad_schema_exits_2(plug_session: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        app, ["phases", str(plug_session), "--out", str(tmp_path), "--schema", str(tmp_path / "rig.yaml")]
+    )
+    assert result.exit_code == 2
+    assert "rig.yaml does not exist (use a path, or `flexiv_intac` for the shipped one)" in result.output
