@@ -16,10 +16,10 @@ demo: setup
 	@bash scripts/demo.sh "$(BIN)" "$(DEMO)"
 
 lint: setup
-	$(BIN)/ruff check tacdata tests benchmarks
+	$(BIN)/ruff check tacdata tests benchmarks scripts
 
 test: setup
-	$(BIN)/ruff check tacdata tests benchmarks
+	$(BIN)/ruff check tacdata tests benchmarks scripts
 	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q
 
 bench: setup

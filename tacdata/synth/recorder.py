@@ -193,10 +193,11 @@ def record_episode(
         view = "wrist" if "wrist" in cam else ("second_third" if cam.startswith("second") else "third")
         camera = SceneCamera(*config.rgb_size, view=view, objects=preset.objects, rng=rng)
         renderers[cam] = _scene_renderer(camera, arm.image_xy, profile.width_mm, held)
+    gel = _gel_response(profile.contact, config.fps)
     for k, cam in enumerate(TACTILE_CAMERAS):
         sensor = TactileSensor(*config.tactile_size, imprint=preset.imprint, rng=rng, mirror=k == 1)
         sign = 1.0 if k == 0 else -1.0
-        renderers[cam] = _tactile_renderer(sensor, profile.contact, shear * sign)
+        renderers[cam] = _tactile_renderer(sensor, gel, shear * sign)
     for cam, render in renderers.items():
         tactile = cam in TACTILE_CAMERAS
         keep = np.ones(n, dtype=bool)
@@ -321,8 +322,25 @@ def _shear(profile: GripperProfile, peak_px: float, n: int, rng: np.random.Gener
         direction /= np.linalg.norm(direction)
         t = np.arange(off - on) / fps
         load = peak_px * (1 - np.exp(-t / 0.8)) * (1 + 0.15 * np.sin(t * 1.3 + rng.uniform(0, 6)))
-        shear[on:off] = load[:, None] * direction
+        # Manipulation under load (insertion, twisting, carrying) keeps the gel working:
+        # an oscillating tangential force across the main shear direction.
+        freq = rng.uniform(0.5, 1.2)
+        wobble = 0.5 * peak_px * np.sin(2 * np.pi * freq * t + rng.uniform(0, 6)) * (1 - np.exp(-t / 0.3))
+        across = np.array([-direction[1], direction[0]])
+        shear[on:off] = load[:, None] * direction + wobble[:, None] * across
     return shear
+
+
+def _gel_response(contact: np.ndarray, fps: int, tau_s: float = 0.1) -> np.ndarray:
+    """The elastomer follows the fingers with a short lag (first-order, ``tau_s`` seconds)."""
+    alpha = 1.0 - np.exp(-1.0 / (tau_s * fps))
+    out = np.zeros_like(contact)
+    for i in range(1, len(contact)):
+        out[i] = out[i - 1] + alpha * (contact[i] - out[i - 1])
+    out[out < 0.02] = 0.0
+    return out
+
+
 
 
 def _waypoints(

@@ -39,7 +39,7 @@ class TactileSensor:
         self._imprint = _shade(height_map)
         self._weight = cv2.GaussianBlur(height_map, (0, 0), sigmaX=max(2.0, width / 25))
         self._weight /= max(float(self._weight.max()), 1e-6)
-        sigma = rng.uniform(1.2, 2.2)
+        sigma = rng.uniform(0.6, 1.2)
         self._noise = [
             rng.normal(0.0, sigma, size=(height, width, 3)).astype(np.float32) for _ in range(_NOISE_BANK)
         ]
@@ -48,8 +48,8 @@ class TactileSensor:
     def render(self, contact: float, shear: tuple[float, float], t: int) -> np.ndarray:
         """One ``(H, W, 3)`` uint8 frame for indentation ``contact`` (0..1) and shear (px)."""
         scale = self.w / 640.0
-        if contact > 0 and self._rng.random() < 0.03:
-            self._slip += self._rng.normal(0.0, 0.6, size=2).astype(np.float32)  # micro-slip
+        if contact > 0 and self._rng.random() < 0.06:
+            self._slip += self._rng.normal(0.0, 0.9, size=2).astype(np.float32)  # micro-slip
         if contact == 0:
             self._slip[:] = 0
         dx = (shear[0] + self._slip[0]) * scale
