@@ -47,7 +47,17 @@ def _falls(losses: list[float]) -> bool:
     return bool(last < 0.8 * first)
 
 
+@pytest.fixture
+def one_thread():  # type: ignore[no-untyped-def]
+    """Train on one thread: the two loader workers need the other core (2-core CI)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.mark.slow
+@pytest.mark.usefixtures("one_thread")
 def test_tiny_model_trains_stage1_then_stage2(train_dataset: Path) -> None:
     torch.manual_seed(0)
     index = DatasetIndex.open(train_dataset)
