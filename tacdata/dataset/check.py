@@ -252,6 +252,10 @@ def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], 
 def _frame_times(path: Path, *, decode: bool) -> tuple[np.ndarray, tuple[int, int]]:
     import av
 
+    from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
+
+    ffmpeg_quiet()  # PyAV's Python log callback can deadlock threaded decoders
+
     with av.open(str(path)) as c:
         vs = c.streams.video[0]
         vs.thread_type = "AUTO"

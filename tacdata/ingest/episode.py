@@ -22,6 +22,7 @@ import numpy as np
 from tacdata.align import StreamAlignment, align_frames
 from tacdata.canvas import compose
 from tacdata.errors import SourceError, TacdataError
+from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
 from tacdata.ingest.frames import FrameCursor
 from tacdata.ingest.numeric import read_numeric
 from tacdata.ingest.options import IngestOptions, TactileMode, VideoFeature, VideoKind
@@ -150,6 +151,7 @@ def stage_episode(
     """
     episode = reader.episode_id
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole config at info level
+    ffmpeg_quiet()  # and never PyAV's Python log callback while decoders run in threads
     try:
         return _stage(reader, schema, options, Path(folder), source_hash, files, on_frames)
     except TacdataError as exc:

@@ -20,6 +20,7 @@ import tacdata
 from tacdata.canvas import META_FILE
 from tacdata.errors import DatasetError
 from tacdata.ingest.episode import StagedEpisode
+from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
 from tacdata.ingest.options import VideoFeature
 from tacdata.ingest.stats import reduce_video_stats
 from tacdata.schema import RigSchema
@@ -248,15 +249,16 @@ class DatasetWriter:
 
 
 def _quiet() -> None:
-    """Silence per-episode progress bars and muxer chatter of datasets and FFmpeg."""
-    import logging
+    """Silence per-episode progress bars of datasets and the muxer chatter of FFmpeg.
 
-    import av
+    Never through ``av.logging.set_level``: that installs PyAV's Python log callback, which
+    needs the GIL in FFmpeg's decoder threads and deadlocks when a threaded decoder is freed.
+    FFmpeg's own level is set on its C default callback instead.
+    """
     import datasets
 
     datasets.disable_progress_bars()
-    av.logging.set_level(av.logging.ERROR)
-    logging.getLogger("libav").setLevel(logging.ERROR)
+    ffmpeg_quiet()
 
 
 def _extradata(path: Path) -> bytes | None:
