@@ -127,7 +127,7 @@ def ingest(
         session = _Session(out, schema, videos, opts, fresh=fresh)
         first_error: TacdataError | None = None
         written: list[dict[str, Any]] = []
-        warnings: list[str] = []
+        warnings = _changed_sources(out, jobs) if not fresh else []
         try:
             for job, outcome in _run(jobs, schema, opts, emit):
                 if isinstance(outcome, StagedEpisode):
@@ -300,6 +300,18 @@ def _check_features(out: Path, schema: RigSchema, videos: list[VideoFeature]) ->
 def _known_hashes(out: Path) -> set[str]:
     meta = read_tacdata_meta(out) or {}
     return {e.get("source_hash", "") for e in meta.get("episodes", [])}
+
+
+def _changed_sources(out: Path, jobs: list[_Job]) -> list[str]:
+    """Warnings for episodes whose id is in the dataset already but whose files changed."""
+    meta = read_tacdata_meta(out) or {}
+    before = {e.get("source_id"): e.get("episode_index") for e in meta.get("episodes", [])}
+    return [
+        f"{j.reader.episode_id}: already in the dataset as episode {before[j.reader.episode_id]} but its "
+        "files changed since; it is appended again as a new episode"
+        for j in jobs
+        if j.reader.episode_id in before
+    ]
 
 
 def _fingerprint(schema: RigSchema, videos: list[VideoFeature]) -> str:
