@@ -107,8 +107,10 @@ def main() -> int:
                     ("Stage2Dataset", stage2, collate),
                 ):
                     rate, ms = throughput(ds, order, workers, fn)
-                    rows.setdefault(name, {})[workers] = max(rows[name].get(workers, 0.0), rate)
-                    cpu.setdefault(name, {})[workers] = min(cpu[name].get(workers, 1e9), ms)
+                    rows.setdefault(name, {})
+                    cpu.setdefault(name, {})
+                    rows[name][workers] = max(rows[name].get(workers, 0.0), rate)
+                    cpu[name][workers] = min(cpu[name].get(workers, 1e9), ms)
                     print(
                         f"round {rnd} {name:22s} workers={workers}: {rate:6.1f} samples/s, "
                         f"{ms:6.1f} CPU ms/sample",
