@@ -12,6 +12,7 @@ time within ``tolerance_s``) are LeRobot's, so both return identical pixels.
 from __future__ import annotations
 
 import os
+import warnings
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -272,7 +273,9 @@ class LeRobotFrameDecoder:
         from lerobot.datasets.video_utils import decode_video_frames
 
         try:
-            frames = decode_video_frames(Path(path), list(times_s), self.tolerance_s, "pyav")
+            with warnings.catch_warnings():  # torchvision's video API deprecation notice, every call
+                warnings.simplefilter("ignore", UserWarning)
+                frames = decode_video_frames(Path(path), list(times_s), self.tolerance_s, "pyav")
         except Exception as exc:  # FrameTimestampError, av errors
             raise DecodeError(f"LeRobot could not decode the frames ({exc})", file=path) from exc
         # LeRobot returns float32 u8/255: multiplying back and rounding is exact.
