@@ -18,6 +18,7 @@ process. Usage: ``.venv/bin/python benchmarks/ingest.py [--keep DIR] [--minutes 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import shutil
@@ -94,7 +95,7 @@ def plain(episodes: list[Path], out: Path) -> int:
     return frames
 
 
-def lerobot(episodes: list[Path], out: Path, *, streaming: bool) -> int:
+def lerobot_record(episodes: list[Path], out: Path, *, streaming: bool) -> int:
     """LeRobot 0.4.4's own recording path, with or without streaming encoding."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -255,16 +256,16 @@ def main(argv: list[str] | None = None) -> int:
 
 def _timing(session: Path, episodes: list[Path], runs: Path, *, quick: bool) -> None:
     cores = os.cpu_count() or 1
-    import lerobot.datasets.lerobot_dataset  # every run below starts with lerobot imported
+    importlib.import_module("lerobot.datasets.lerobot_dataset")  # every run starts with it imported
 
     print(f"timing on {cores} cores ({len(episodes)} episodes):", flush=True)
     t_plain, n_plain = _timed("plain decode-tile-encode", plain, episodes, runs / "plain")
     t_tac1, (n_tac, _) = _timed("tacdata ingest, 1 worker", tacdata_ingest, session, runs / "tacdata1", 1)
     t_tac, _ = _timed(f"tacdata ingest, {cores} workers", tacdata_ingest, session, runs / "tacdata", None)
     t_stream, n_stream = _timed(
-        "lerobot streaming_encoding", lerobot, episodes, runs / "lerobot-stream", streaming=True
+        "lerobot streaming_encoding", lerobot_record, episodes, runs / "lerobot-stream", streaming=True
     )
-    t_lr, n_lr = _timed("lerobot add_frame+save", lerobot, episodes, runs / "lerobot", streaming=False)
+    t_lr, n_lr = _timed("lerobot add_frame+save", lerobot_record, episodes, runs / "lerobot", streaming=False)
     best = min(t_tac1, t_tac)
     print("frames kept (decoded == rows):")
     for name in ("tacdata1", "tacdata", "lerobot-stream", "lerobot"):
