@@ -83,6 +83,10 @@ class Stage1Dataset(torch.utils.data.Dataset):
         super().__init__()
         self.index = index or DatasetIndex.open(Path(root), repo_id=repo_id)
         self.spec = spec or ChunkSpec()
+        if normalize is not None and normalize not in set(NormMode):
+            raise DatasetError(f"normalize={normalize!r} must be 'minmax', 'meanstd' or None")
+        if decoder not in ("tacdata", "lerobot"):
+            raise DatasetError(f"decoder={decoder!r} must be 'tacdata' or 'lerobot'")
         self.normalize = NormMode(normalize) if normalize is not None else None
         dim = self.index.action.shape[1]
         self.relative_dims = (
@@ -100,6 +104,15 @@ class Stage1Dataset(torch.utils.data.Dataset):
                 )
         self.video_keys = tuple(video_keys)
         self.stats = stats or self._stats(cache_dir, progress)
+        if (self.stats.action_horizon, self.stats.relative_dims) != (
+            self.spec.action_horizon,
+            self.relative_dims,
+        ):
+            raise DatasetError(
+                f"stats were computed for horizon {self.stats.action_horizon} and relative dims "
+                f"{list(self.stats.relative_dims)}, but this dataset uses {self.spec.action_horizon} and "
+                f"{list(self.relative_dims)}; pass matching stats or none (they are computed and cached)"
+            )
         self._decoder: FrameDecoder | LeRobotFrameDecoder = (
             FrameDecoder(tolerance_s=tolerance_s)
             if decoder == "tacdata"

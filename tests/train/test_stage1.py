@@ -142,11 +142,17 @@ def test_bad_arguments(train_dataset: Path, stage1: Stage1Dataset, tmp_path: Pat
     with pytest.raises(
         DatasetError, match=r"relative_dims \[9\] outside the state \(8\) / action \(8\) dims"
     ):
-        Stage1Dataset(train_dataset, index=stage1.index, stats=stage1.stats, relative_dims=[0, 9])
+        Stage1Dataset(train_dataset, index=stage1.index, relative_dims=[0, 9])
     with pytest.raises(DatasetError, match=r"no meta/info\.json: not a LeRobot dataset"):
         Stage1Dataset(tmp_path)
     with pytest.raises(IndexError, match="out of range"):
         stage1[len(stage1)]
+    with pytest.raises(DatasetError, match="stats were computed for horizon 48 and relative dims"):
+        Stage1Dataset(train_dataset, index=stage1.index, stats=stage1.stats, relative_dims=[0, 1])
+    with pytest.raises(DatasetError, match="normalize='zscore' must be 'minmax', 'meanstd' or None"):
+        Stage1Dataset(train_dataset, index=stage1.index, stats=stage1.stats, normalize="zscore")
+    with pytest.raises(DatasetError, match="decoder='torchcodec' must be 'tacdata' or 'lerobot'"):
+        Stage1Dataset(train_dataset, index=stage1.index, stats=stage1.stats, decoder="torchcodec")  # type: ignore[arg-type]
 
 
 def test_missing_state_feature(train_dataset: Path) -> None:
