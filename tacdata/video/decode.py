@@ -93,6 +93,9 @@ def iter_decoded(
                     pts_s=pts_s,
                 )
                 index += 1
+    except GeneratorExit:
+        # Closed early (or at interpreter exit, when av.error may be gone): nothing to report.
+        raise
     except (av.error.FFmpegError, IndexError, OSError) as exc:
         raise DecodeError(
             f"video decode failed after {index} frames ({exc}); the file is corrupt or truncated",
