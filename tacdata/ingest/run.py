@@ -10,21 +10,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import pickle
 import shutil
 import time
-import traceback
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from tacdata import errors as _errors
 from tacdata.errors import DatasetError, SourceError, TacdataError
-from tacdata.ingest.episode import StagedEpisode, plan_video_features, stage_episode
+from tacdata.ingest.episode import StagedEpisode, plan_video_features
 from tacdata.ingest.options import IngestOptions, VideoFeature
+from tacdata.ingest.pool import Job, ProgressEvent, run_jobs
 from tacdata.ingest.provenance import source_provenance
 from tacdata.ingest.txn import Transaction, output_lock, sidecar
 from tacdata.ingest.writer import DatasetWriter, read_tacdata_meta
@@ -33,17 +29,6 @@ from tacdata.sources.base import EpisodeReader
 from tacdata.sources.registry import open_episodes
 
 __all__ = ["IngestResult", "ProgressEvent", "ingest"]
-
-
-@dataclass(frozen=True)
-class ProgressEvent:
-    """What a progress callback hears: ``planned``, ``frames`` or ``episode`` (done/skipped/failed)."""
-
-    kind: str
-    episodes: int = 0
-    frames: int = 0
-    source_id: str | None = None
-    status: str | None = None
 
 
 @dataclass(frozen=True)
@@ -68,15 +53,6 @@ class IngestResult:
     def frames_per_s(self) -> float:
         """Frames written per second of wall time."""
         return self.frames / self.seconds if self.seconds > 0 else 0.0
-
-
-@dataclass(frozen=True)
-class _Job:
-    order: int
-    reader: EpisodeReader
-    source_hash: str
-    files: list[dict[str, Any]]
-    folder: Path
 
 
 def ingest(
@@ -129,7 +105,7 @@ def ingest(
         written: list[dict[str, Any]] = []
         warnings = _changed_sources(out, jobs) if not fresh else []
         try:
-            for job, outcome in _run(jobs, schema, opts, emit):
+            for job, outcome in run_jobs(jobs, schema, opts, emit):
                 if isinstance(outcome, StagedEpisode):
                     index = session.append(outcome)
                     written.append(
@@ -302,7 +278,7 @@ def _known_hashes(out: Path) -> set[str]:
     return {e.get("source_hash", "") for e in meta.get("episodes", [])}
 
 
-def _changed_sources(out: Path, jobs: list[_Job]) -> list[str]:
+def _changed_sources(out: Path, jobs: list[Job]) -> list[str]:
     """Warnings for episodes whose id is in the dataset already but whose files changed."""
     meta = read_tacdata_meta(out) or {}
     before = {e.get("source_id"): e.get("episode_index") for e in meta.get("episodes", [])}
@@ -321,8 +297,8 @@ def _fingerprint(schema: RigSchema, videos: list[VideoFeature]) -> str:
 
 def _plan(
     readers: list[EpisodeReader], known: set[str], staging: Path, fingerprint: str
-) -> tuple[list[_Job], list[str], list[dict[str, Any]]]:
-    jobs: list[_Job] = []
+) -> tuple[list[Job], list[str], list[dict[str, Any]]]:
+    jobs: list[Job] = []
     skipped: list[str] = []
     failed: list[dict[str, Any]] = []
     seen = set(known)
@@ -336,130 +312,8 @@ def _plan(
             skipped.append(reader.episode_id)
             continue
         seen.add(digest)
-        jobs.append(_Job(i, reader, digest, files, staging / f"{digest[:24]}-{fingerprint}"))
+        jobs.append(Job(i, reader, digest, files, staging / f"{digest[:24]}-{fingerprint}"))
     return jobs, skipped, failed
-
-
-_QUEUE: Any = None
-
-
-def _init_worker(q: Any) -> None:
-    global _QUEUE
-    _QUEUE = q
-
-
-def _stage_job(
-    job: _Job, schema: RigSchema, opts: IngestOptions, on_frames: Callable[[int], None] | None = None
-) -> StagedEpisode | dict[str, Any]:
-    """Stage one job; errors come back as dicts (exceptions with context do not pickle well)."""
-    cached = StagedEpisode.load(job.folder)
-    if cached is not None and cached.source_hash == job.source_hash:
-        return cached
-    if job.folder.exists():
-        shutil.rmtree(job.folder)
-
-    def report(k: int) -> None:
-        if on_frames is not None:
-            on_frames(k)
-        elif _QUEUE is not None:
-            _QUEUE.put(k)
-
-    try:
-        return stage_episode(
-            job.reader,
-            schema,
-            opts,
-            job.folder,
-            source_hash=job.source_hash,
-            files=job.files,
-            on_frames=report,
-        )
-    except TacdataError as exc:
-        shutil.rmtree(job.folder, ignore_errors=True)
-        return exc.context()
-    except Exception as exc:
-        shutil.rmtree(job.folder, ignore_errors=True)
-        tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return {
-            "error": "InternalError",
-            "message": f"unexpected error while staging ({tb}); please report it",
-            "episode": job.reader.episode_id,
-            "file": None,
-            "stream": None,
-            "time_s": None,
-        }
-
-
-def _as_error(ctx: dict[str, Any]) -> TacdataError:
-    cls = getattr(_errors, str(ctx.get("error")), TacdataError)
-    if not (isinstance(cls, type) and issubclass(cls, TacdataError)):
-        cls = TacdataError
-    return cls(
-        ctx["message"],
-        episode=ctx.get("episode"),
-        file=ctx.get("file"),
-        stream=ctx.get("stream"),
-        time_s=ctx.get("time_s"),
-    )
-
-
-def _run(
-    jobs: list[_Job], schema: RigSchema, opts: IngestOptions, emit: Callable[[ProgressEvent], None]
-) -> Iterator[tuple[_Job, StagedEpisode | TacdataError]]:
-    """Stage jobs (in parallel when asked) and yield outcomes in source order."""
-    workers = opts.workers if opts.workers is not None else (os.cpu_count() or 1)
-    if workers <= 1 or len(jobs) <= 1 or not _picklable(jobs):
-        for job in jobs:
-            got = _stage_job(job, schema, opts, lambda k: emit(ProgressEvent("frames", frames=k)))
-            yield job, got if isinstance(got, StagedEpisode) else _as_error(got)
-        return
-    import multiprocessing as mp
-
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["tacdata.ingest.episode"])
-    q = ctx.Queue()
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(q,)
-    )
-    futures: dict[Future[Any], int] = {
-        pool.submit(_stage_job, j, schema, opts): k for k, j in enumerate(jobs)
-    }
-    done: dict[int, StagedEpisode | TacdataError] = {}
-    nxt = 0
-    try:
-        pending = set(futures)
-        while nxt < len(jobs):
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            _drain(q, emit)
-            for f in finished:
-                got = f.result()
-                done[futures[f]] = got if isinstance(got, StagedEpisode) else _as_error(got)
-            while nxt in done:
-                yield jobs[nxt], done.pop(nxt)
-                nxt += 1
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        _drain(q, emit)
-        q.close()
-
-
-def _drain(q: Any, emit: Callable[[ProgressEvent], None]) -> None:
-    import queue as _queue
-
-    while True:
-        try:
-            k = q.get_nowait()
-        except (_queue.Empty, OSError, ValueError):
-            return
-        emit(ProgressEvent("frames", frames=int(k)))
-
-
-def _picklable(jobs: list[_Job]) -> bool:
-    try:
-        pickle.dumps(jobs[0])
-    except Exception:
-        return False
-    return True
 
 
 def _write_report(
