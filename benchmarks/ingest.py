@@ -45,44 +45,46 @@ def _record(session: Path, size: tuple[int, int]) -> None:
     record_session(session, config, workers=2)
 
 
-def _canvas_frames(ep_dir: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Decode the four canvas views by index, tile them; yield (canvas, state, action)."""
-    from tacdata.canvas import compose
-    from tacdata.ingest.frames import FrameCursor
-    from tacdata.schema import default_schema
-    from tacdata.sources.folder import FolderEpisode
+def _canvas_frames(ep: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """A plain PyAV loop over one episode: four decoders in lock-step (FFmpeg's own frame
+    threading, no prefetch threads), RGB frames tiled with ``tacdata.canvas.compose``.
 
-    schema = default_schema()
-    layout = schema.canvas_layout
-    ep = FolderEpisode(ep_dir, root=ep_dir.parent)
-    state = ep.read_table("observation.state.joint_position").matrix(
-        [*(f"j{i}" for i in range(1, 8)), "gripper"]
-    )
+    Yields ``(canvas, state, action)`` per control tick; a camera that dropped frames ends
+    early and holds its last frame.
+    """
+    import av
+    import polars as pl
+
+    from tacdata.canvas import compose
+    from tacdata.schema import default_schema
+
+    layout = default_schema().canvas_layout
+    table = pl.read_csv(ep / "observation.state.joint_position" / "data.csv")
+    state = table.select([*(f"j{i}" for i in range(1, 8)), "gripper"]).to_numpy().astype(np.float32)
     n = len(state)
-    cursors = {
-        t.source: FrameCursor(ep.iter_frames(t.source), stream=t.source, episode="", expected=None)
-        for t in layout.tiles
+    containers = {
+        t.source: av.open(str(ep / f"observation.image.{t.source}" / "video.mp4")) for t in layout.tiles
     }
+    decoders = {}
+    for name, c in containers.items():
+        c.streams.video[0].thread_type = "AUTO"
+        decoders[name] = c.decode(video=0)
     buf = np.zeros((layout.height, layout.width, 3), np.uint8)
-    last = dict.fromkeys(cursors, 0)
+    images: dict[str, np.ndarray] = {}
     try:
         for t in range(n):
-            images = {}
-            for s, c in cursors.items():
-                try:
-                    images[s] = c.get(t).image
-                    last[s] = t
-                except Exception:  # a camera with a dropped frame ends early: hold its last frame
-                    images[s] = c.get(last[s]).image
-            compose(layout, images, out=buf)
-            yield buf, state[t].astype(np.float32), state[min(t + 1, n - 1)].astype(np.float32)
+            for name, dec in decoders.items():
+                frame = next(dec, None)
+                if frame is not None:
+                    images[name] = frame.to_ndarray(format="rgb24")
+            yield compose(layout, images, out=buf), state[t], state[min(t + 1, n - 1)]
     finally:
-        for c in cursors.values():
+        for c in containers.values():
             c.close()
 
 
 def plain(episodes: list[Path], out: Path) -> int:
-    """The lower bound: decode, tile, encode, nothing else."""
+    """The lower bound: decode, tile and encode (LeRobot's codec settings), nothing else."""
     from tacdata.video.encode import VideoEncoder, VideoSettings
 
     out.mkdir(parents=True, exist_ok=True)
