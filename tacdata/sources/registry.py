@@ -77,10 +77,10 @@ def _load_builtin() -> None:
     from tacdata.sources.folder.reader import FolderEpisode, discover_episodes
 
     def _open_folder(root: Path) -> Iterator[EpisodeReader]:
-        base = (
-            root if len(discover_episodes(root)) != 1 or discover_episodes(root)[0] != root else root.parent
-        )
-        for ep in discover_episodes(root):
+        episodes = discover_episodes(root)
+        # A single episode folder given directly is named relative to its parent.
+        base = root.parent if episodes == [root] else root
+        for ep in episodes:
             yield FolderEpisode(ep, root=base)
 
     register_source(SourceKind(name="folder", probe=lambda p: p.is_dir(), open=_open_folder, priority=-10))

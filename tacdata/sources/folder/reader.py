@@ -174,14 +174,19 @@ class FolderEpisode:
                 continue
             values = df[col]
             if not values.dtype.is_numeric():
-                bad = values.cast(pl.Float64, strict=False).is_null() & values.is_not_null()
-                row = int(bad.arg_true()[0]) if bad.any() else 0
-                raise SourceError(
-                    f"column {col!r} is not numeric (row {row + 1}: {values[row]!r})",
-                    episode=self.episode_id,
-                    stream=name,
-                    file=info.path,
-                )
+                # A literal "nan"/"inf" makes polars read the column as text; those parse as
+                # floats and are reported by the finiteness check below, with their row.
+                cast = values.cast(pl.Float64, strict=False)
+                bad = cast.is_null() & values.is_not_null()
+                if bad.any():
+                    row = int(bad.arg_true()[0])
+                    raise SourceError(
+                        f"column {col!r} is not numeric (row {row + 1}: {values[row]!r})",
+                        episode=self.episode_id,
+                        stream=name,
+                        file=info.path,
+                    )
+                values = cast
             arr = values.cast(pl.Float64).to_numpy()
             if not np.isfinite(arr).all():
                 row = int(np.flatnonzero(~np.isfinite(arr))[0])
