@@ -82,7 +82,7 @@ def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
             kind=StreamKind(s["kind"]),
             key=s["key"],
             msg_field=s["field"],
-            time_source=TimeSource(s["time_source"]),
+            time_source=TimeSource(s["time_source"]) if s["time_source"] is not None else None,
             optional=s["optional"],
             units={k: str(v) for k, v in s["units"].items()},
         )

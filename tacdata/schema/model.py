@@ -67,7 +67,8 @@ class StreamSpec:
     kind: StreamKind
     key: str
     msg_field: str | None = None
-    time_source: TimeSource = TimeSource.LOG
+    #: ``None``: the reader's default (header stamp when the message has one, else log time).
+    time_source: TimeSource | None = None
     optional: bool = False
     units: dict[str, str] = field(default_factory=dict)
 

@@ -86,9 +86,12 @@ _STREAM = _section(
     field=Field("str", doc="Message field to read (MCAP/bags), e.g. `position` of a JointState."),
     time_source=Field(
         "enum",
-        default="log",
+        nullable=True,
         choices=("header", "log", "publish"),
-        doc="Timestamps: message header stamp, log (record) time, or publish time.",
+        doc=(
+            "Timestamps: message header stamp, log (record) time, or publish time. Default: the "
+            "header stamp when the message has one, else the log time."
+        ),
     ),
     optional=Field("bool", default=False, doc="Episodes may lack this stream."),
     units=Field("scalars", default={}, doc="Unit of each column of a table, by column name."),

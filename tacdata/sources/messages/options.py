@@ -124,6 +124,8 @@ def schema_source_options(schema: Any) -> dict[str, Any]:
     if source.episode_marker:
         options["episode_marker"] = source.episode_marker
     options["time_sources"] = {
-        s.key: getattr(s.time_source, "value", s.time_source) for s in schema.streams.values()
+        s.key: getattr(s.time_source, "value", s.time_source)
+        for s in schema.streams.values()
+        if s.time_source is not None  # None: the reader's default (header stamp when present)
     }
     return options
