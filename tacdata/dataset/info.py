@@ -81,7 +81,12 @@ def format_info(info: dict[str, Any]) -> str:
         lines.append("videos")
         for key, v in info["video_features"].items():
             lines.append(
-                f"  {key:45s} {v['kind']:8s} {v['codec']} crf={v.get('crf')} gop={v['gop']} {v['mode']}"
+                f"  {key:45s} {v['kind']:8s} "
+                + (
+                    f"source bitstream (fallback {v['codec']} crf={v.get('crf')} gop={v['gop']}) copy"
+                    if v.get("mode") == "copy"
+                    else f"{v['codec']} crf={v.get('crf')} gop={v['gop']} {v['mode']}"
+                )
             )
     if info.get("per_episode"):
         lines.append("alignment (per episode: held / dropped frames over all streams, max offset)")

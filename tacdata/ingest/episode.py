@@ -179,16 +179,18 @@ def _stage(
     infos = {s.name: s for s in reader.streams()}
     aligned = {v.name: _align(reader, schema, options, v, infos, numeric.clock) for v in views}
     warnings = [w for a in aligned.values() for w in a.warnings]
-    copy: dict[str, Path] = {}
+    copy: dict[str, Callable[[Path], object]] = {}
     for f in features:
         if f.kind is not VideoKind.TACTILE or f.mode is not TactileMode.COPY:
             continue
         view = schema.views[f.source]
-        path = infos[view.key].path if view.key in infos else None
+        info = infos.get(view.key)
         why = "frames do not map 1:1 onto the control clock" if not aligned[view.name].one_to_one else None
-        why = why or (can_remux(path) if path is not None else "the stream has no file")
-        if why is None and path is not None:
-            copy[f.key] = path
+        writer = None
+        if why is None:
+            writer, why = _copier(reader, info, view.key, fps=schema.fps, frames=n, episode=episode)
+        if writer is not None:
+            copy[f.key] = writer
         else:
             warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
     stats = {f.key: VideoSampler(n) for f in features}
@@ -209,7 +211,7 @@ def _stage(
         mode = "encode"
         if f.key in copy:
             t0 = time.perf_counter()
-            remux(copy[f.key], path, fps=schema.fps, frames=n, stream=f.source, episode=episode)
+            copy[f.key](path)
             timings[f"remux {f.key}"] = time.perf_counter() - t0
             mode = "copy"
         got = count_frames(path, stream=f.key, episode=episode)
@@ -250,6 +252,43 @@ def _stage(
     return staged
 
 
+def _copier(
+    reader: EpisodeReader, info: StreamInfo | None, key: str, *, fps: int, frames: int, episode: str
+) -> tuple[Callable[[Path], object] | None, str | None]:
+    """How to write a stream's original bitstream without re-encoding, or why it cannot be.
+
+    Container files (MP4 of the folder layout) are remuxed; message sources that record
+    H.264/H.265 packets (``foxglove.CompressedVideo``) have their packets muxed directly.
+    """
+    if info is None:
+        return None, "the stream is missing"
+    if info.path.suffix.lower() in CONTAINER_SUFFIXES:
+        why = can_remux(info.path)
+        if why is not None:
+            return None, why
+        src = info.path
+        return (lambda dst: remux(src, dst, fps=fps, frames=frames, stream=key, episode=episode)), None
+    iter_packets = getattr(reader, "iter_packets", None)
+    if iter_packets is None:
+        return None, f"{info.path.name} holds decoded images, not a video bitstream"
+    try:  # the reader refuses topics of images and codecs it cannot remux, with the reason
+        packets = iter_packets(key)
+        next(packets, None)
+        packets.close()
+    except TacdataError as exc:
+        return None, exc.message
+    from tacdata.sources.messages.remux import write_packets_mp4
+
+    def write(dst: Path) -> int:
+        try:
+            return write_packets_mp4(iter_packets(key), dst, fps=fps, frames=frames, stream=key)
+        except TacdataError as exc:
+            exc.episode = exc.episode or episode
+            raise
+
+    return write, None
+
+
 def _encode_all(
     schema: RigSchema,
     features: list[VideoFeature],
@@ -257,7 +296,7 @@ def _encode_all(
     aligned: dict[str, StreamAlignment],
     cursors: dict[str, FrameCursor],
     stats: dict[str, VideoSampler],
-    copy: dict[str, Path],
+    copy: dict[str, Callable[[Path], object]],
     folder: Path,
     n: int,
     on_frames: Callable[[int], None] | None,

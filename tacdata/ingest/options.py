@@ -37,7 +37,12 @@ class VideoFeature:
     mode: TactileMode = TactileMode.ENCODE
 
     def describe(self) -> dict[str, Any]:
-        """The ``video_features`` entry of ``meta/tacdata.json``."""
+        """The ``video_features`` entry of ``meta/tacdata.json``.
+
+        In copy mode the stored stream is the source bitstream (its own codec and keyframes);
+        ``codec``, ``gop`` and ``crf`` then describe the re-encode used for episodes whose
+        frames do not map 1:1, and ``stored`` says so.
+        """
         return {
             "kind": self.kind.value,
             "source": self.source,
@@ -46,6 +51,11 @@ class VideoFeature:
             "crf": self.settings.crf,
             "pix_fmt": self.settings.pix_fmt,
             "mode": self.mode.value,
+            "stored": (
+                "source bitstream (re-encoded with codec/gop/crf only where frames do not map 1:1)"
+                if self.mode is TactileMode.COPY
+                else "encoded with codec/gop/crf"
+            ),
         }
 
 

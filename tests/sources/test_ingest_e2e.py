@@ -138,3 +138,38 @@ def test_phases_same_from_mcap_and_folder(
         assert result.exit_code == 0, result.output
         summaries.append(json.loads((tmp_path / name / "summary.json").read_text()))
     assert summaries[0] == summaries[1]
+
+
+def test_tactile_copy_from_video_packets_keeps_the_source_bitstream(
+    export: Callable[..., Path], synth_session: Path, tmp_path: Path
+) -> None:
+    """H.265 packets recorded in MCAP are muxed into the dataset without re-encoding."""
+    from tacdata.ingest import ingest
+    from tacdata.ingest.options import TactileMode
+
+    src = _first(export("mcap_protobuf_mixed"), ".mcap")
+    out = tmp_path / "copied"
+    result = ingest(
+        [src],
+        schema=load_schema(SCHEMAS / "flexiv_intac_mcap.yaml"),
+        out=out,
+        workers=1,
+        view_features=True,
+        tactile_mode=TactileMode.COPY,
+    )
+    assert result.ok, result.failed
+    meta = json.loads((out / "meta" / "tacdata.json").read_text())
+    key = "observation.images.left_wrist_left_tactile"
+    assert meta["video_features"][key]["mode"] == "copy"
+    (stored,) = (out / "videos" / key).rglob("*.mp4")
+    episode = sorted(p for p in synth_session.rglob("episode_*") if p.is_dir())[0]
+    raw = episode / "observation.image.left_wrist_left_tactile" / "video.mp4"
+    with av.open(str(stored)) as a, av.open(str(raw)) as b:
+        assert a.streams.video[0].codec_context.name == "hevc"
+        got = [(f.key_frame, f.to_ndarray(format="rgb24")) for f in a.decode(video=0)]
+        want = [(f.key_frame, f.to_ndarray(format="rgb24")) for f in b.decode(video=0)]
+    # The same HEVC stream (keyframes and codec artifacts kept), not a re-encode.
+    assert [k for k, _ in got] == [k for k, _ in want]
+    assert len(got) == len(want) and all(
+        np.array_equal(x, y) for (_, x), (_, y) in zip(got, want, strict=True)
+    )
