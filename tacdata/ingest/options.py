@@ -43,7 +43,7 @@ class VideoFeature:
         ``codec``, ``gop`` and ``crf`` then describe the re-encode used for episodes whose
         frames do not map 1:1, and ``stored`` says so.
         """
-        return {
+        entry: dict[str, Any] = {
             "kind": self.kind.value,
             "source": self.source,
             "codec": self.settings.codec,
@@ -51,12 +51,10 @@ class VideoFeature:
             "crf": self.settings.crf,
             "pix_fmt": self.settings.pix_fmt,
             "mode": self.mode.value,
-            "stored": (
-                "source bitstream (re-encoded with codec/gop/crf only where frames do not map 1:1)"
-                if self.mode is TactileMode.COPY
-                else "encoded with codec/gop/crf"
-            ),
         }
+        if self.mode is TactileMode.COPY:
+            entry["stored"] = "source bitstream; codec/gop/crf only where an episode is re-encoded"
+        return entry
 
 
 @dataclass(frozen=True)
