@@ -13,6 +13,7 @@ __all__ = [
     "AlignmentError",
     "DatasetError",
     "DecodeError",
+    "ExecutorError",
     "SchemaError",
     "SourceError",
     "TacdataError",
@@ -89,3 +90,7 @@ class SchemaError(TacdataError):
 
 class DatasetError(TacdataError):
     """A LeRobot dataset is missing, malformed or inconsistent."""
+
+
+class ExecutorError(TacdataError):
+    """Per-episode work could not be scheduled or kept running (cluster unreachable, task lost)."""

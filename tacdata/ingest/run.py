@@ -12,10 +12,10 @@ import hashlib
 import json
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tacdata.errors import DatasetError, SourceError, TacdataError
 from tacdata.ingest.episode import StagedEpisode, plan_video_features
@@ -27,6 +27,9 @@ from tacdata.ingest.writer import DatasetWriter, read_tacdata_meta
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
 from tacdata.sources.registry import open_episodes
+
+if TYPE_CHECKING:
+    from tacdata.executor import Executor
 
 __all__ = ["IngestResult", "ProgressEvent", "ingest"]
 
@@ -63,6 +66,7 @@ def ingest(
     options: IngestOptions | None = None,
     progress: Callable[[ProgressEvent], None] | None = None,
     error_report: Path | None = None,
+    executor: Executor | None = None,
     **overrides: Any,
 ) -> IngestResult:
     """Ingest every episode under ``sources`` into the LeRobot v3.0 dataset ``out``.
@@ -75,6 +79,8 @@ def ingest(
             (e.g. ``view_features=True, workers=1``).
         progress: Called with :class:`ProgressEvent` as work advances.
         error_report: Where to write the JSON error report (default ``<out>.errors.json``).
+        executor: Where episodes are staged (:mod:`tacdata.executor`, e.g. a Ray cluster);
+            ``None``: the local process pool of ``workers``.
 
     Raises:
         TacdataError: Bad sources or output, or (without ``keep_going``) the first bad
@@ -105,7 +111,7 @@ def ingest(
         written: list[dict[str, Any]] = []
         warnings = _changed_sources(out, jobs) if not fresh else []
         try:
-            for job, outcome in run_jobs(jobs, schema, opts, emit):
+            for job, outcome in _outcomes(executor, jobs, schema, opts, emit):
                 if isinstance(outcome, StagedEpisode):
                     index = session.append(outcome)
                     written.append(
@@ -189,6 +195,21 @@ class _Session:
             self.txn.abort()
         self.writer = None
         self.txn = None
+
+
+def _outcomes(
+    executor: Executor | None,
+    jobs: list[Job],
+    schema: RigSchema,
+    opts: IngestOptions,
+    emit: Callable[[ProgressEvent], None],
+) -> Iterator[tuple[Job, StagedEpisode | TacdataError]]:
+    """Staged episodes in source order, from the local pool or through ``executor``."""
+    if executor is None:
+        return run_jobs(jobs, schema, opts, emit)
+    from tacdata.executor.tasks import stage_outcomes
+
+    return stage_outcomes(executor, jobs, schema, opts, emit)
 
 
 def _effective_schema(schema: RigSchema, opts: IngestOptions) -> RigSchema:

@@ -11,6 +11,7 @@ import multiprocessing
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tacdata.errors import TacdataError
 from tacdata.phases.contrasts import EpisodeContrast, Summary, episode_contrast, summarise
@@ -20,6 +21,9 @@ from tacdata.phases.plan import EpisodeFailure, EpisodeJob, Plan, plan_sources
 from tacdata.phases.report import write_report
 from tacdata.phases.tables import EPISODES_FILE, FRAMES_FILE, FramesWriter, write_episodes
 from tacdata.schema import RigSchema
+
+if TYPE_CHECKING:
+    from tacdata.executor import Executor
 
 __all__ = ["Outcome", "analyse_job", "iter_outcomes", "run_phases", "write_outputs"]
 
@@ -84,6 +88,7 @@ def run_phases(
     progress: Callable[[Outcome], None] | None = None,
     warn: Callable[[str], None] | None = None,
     on_plan: Callable[[int], None] | None = None,
+    executor: Executor | None = None,
 ) -> Summary:
     """Analyse every episode of ``sources`` and write the Q2 outputs into ``out_dir``.
 
@@ -105,6 +110,8 @@ def run_phases(
         progress: Called with each episode's outcome as it finishes.
         warn: Called with each warning (GOP too short, canvas only, ...).
         on_plan: Called with the number of episodes to analyse, before the first one starts.
+        executor: Where episodes are analysed (:mod:`tacdata.executor`, e.g. a Ray cluster);
+            ``None``: ``workers`` local processes.
 
     Raises:
         TacdataError: A source cannot be opened or the schema is invalid.
@@ -118,7 +125,12 @@ def run_phases(
             warn(message)
     if on_plan is not None:
         on_plan(len(plan.jobs))
-    outcomes = iter_outcomes(plan.jobs, options=options, workers=workers, decode_threads=decode_threads)
+    if executor is None:
+        outcomes = iter_outcomes(plan.jobs, options=options, workers=workers, decode_threads=decode_threads)
+    else:
+        from tacdata.executor.tasks import analyse_outcomes
+
+        outcomes = analyse_outcomes(executor, plan.jobs, options=options, decode_threads=decode_threads)
     summary, contrasts, failures = write_outputs(out, outcomes, plan=plan, options=options, progress=progress)
     dropped = summary.keyframe_dropped_fraction
     if dropped is not None and dropped > MAX_DROPPED_FRACTION:
