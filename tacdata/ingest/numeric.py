@@ -9,7 +9,7 @@ import numpy as np
 
 from tacdata.align import check_monotonic, fixed_grid, match_rows
 from tacdata.errors import AlignmentError, SourceError
-from tacdata.schema import RigSchema
+from tacdata.schema import RigSchema, StreamSpec
 from tacdata.sources.base import EpisodeReader, Table
 
 __all__ = ["Clock", "NumericEpisode", "read_numeric"]
@@ -46,7 +46,7 @@ def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
     needed = {c.stream for f in schema.features.values() for c in f.columns}
     if schema.clock.stream is not None:
         needed.add(schema.clock.stream)
-    tables = {name: reader.read_table(schema.stream(name).key) for name in sorted(needed)}
+    tables = {name: _read_table(reader, schema.stream(name)) for name in sorted(needed)}
     clock = _clock(schema, tables, episode)
     rows: dict[str, np.ndarray] = {}
     reports: dict[str, dict[str, Any]] = {}
@@ -135,3 +135,18 @@ def _rows_for_clock(
             )
         report["max_offset_ms"] = round(float(off[worst]) / 1e6, 3)
     return np.arange(n), report
+
+
+def _read_table(reader: EpisodeReader, stream: StreamSpec) -> Table:
+    """Read a table stream, keeping only the schema's message ``field`` when it names one."""
+    if stream.msg_field is None:
+        return reader.read_table(stream.key)
+    try:
+        return reader.read_table(stream.key, field=stream.msg_field)  # type: ignore[call-arg]
+    except TypeError:
+        raise SourceError(
+            f"stream {stream.name!r} names field {stream.msg_field!r}, but this source has no message "
+            "fields (folder CSVs are addressed by column); remove `field` from the schema",
+            episode=reader.episode_id,
+            stream=stream.key,
+        ) from None

@@ -173,3 +173,24 @@ def test_tactile_copy_from_video_packets_keeps_the_source_bitstream(
     assert len(got) == len(want) and all(
         np.array_equal(x, y) for (_, x), (_, y) in zip(got, want, strict=True)
     )
+
+
+def test_stream_field_selects_one_message_field(export: Callable[..., Path], tmp_path: Path) -> None:
+    """``field: position`` on the JointState stream reads only positions (columns by joint name)."""
+    import yaml
+
+    from tacdata.errors import SourceError
+    from tacdata.ingest import ingest
+
+    doc = yaml.safe_load((SCHEMAS / "flexiv_intac_mcap.yaml").read_text().replace("position/", ""))
+    doc["streams"]["joint_position"]["field"] = "position"
+    (tmp_path / "field.yaml").write_text(yaml.safe_dump(doc))
+    src = _first(export("mcap_ros2"), ".mcap")
+    ref = _ingest([src], "flexiv_intac_mcap.yaml", tmp_path / "ref")
+    got = _ingest([src], str(tmp_path / "field.yaml"), tmp_path / "field")
+    assert np.array_equal(_data(got)["observation.state"], _data(ref)["observation.state"])
+    doc["streams"]["joint_position"]["field"] = "effort"  # the recording has no efforts
+    (tmp_path / "effort.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(SourceError, match="no column of field 'effort'"):
+        ingest([src], schema=load_schema(tmp_path / "effort.yaml"), out=tmp_path / "bad", workers=1)
+    assert not (tmp_path / "bad" / "meta" / "info.json").exists()
