@@ -55,10 +55,20 @@ def ingest(
     commit_every: Annotated[
         float, typer.Option(help="Make new episodes visible at least every S seconds.")
     ] = 60.0,
+    executor: Annotated[
+        str, typer.Option(help="Where episodes run: 'local' (--workers processes) or 'ray' (a Ray cluster).")
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
+        ),
+    ] = None,
 ) -> None:
     """Ingest raw episodes into one LeRobot v3.0 dataset (appends; skips episodes already in it).
 
     Example: tacdata ingest raw/ --out datasets/plug --workers 4 --view-features --tactile-video copy
+    (on a cluster: add --executor ray --address HEAD:6379, with --out on a filesystem every node shares)
     """
     from tacdata.ingest import IngestOptions, ProgressEvent, TactileMode
     from tacdata.ingest import ingest as run
@@ -69,7 +79,14 @@ def ingest(
         raise typer.BadParameter(
             f"expected 'encode' or 'copy', got {tactile_video!r}", param_hint="--tactile-video"
         )
+    from tacdata.executor import make_executor
+
     try:
+        runner = (
+            make_executor(executor, address=address, workers=workers)
+            if executor != "local" or address
+            else None
+        )
         rig = load_schema(schema)
         options = IngestOptions(
             repo_id=repo_id,
@@ -99,8 +116,16 @@ def ingest(
                     bar.update(1)
 
             result = run(
-                sources, schema=rig, out=out, options=options, progress=on_progress, error_report=error_report
+                sources,
+                schema=rig,
+                out=out,
+                options=options,
+                progress=on_progress,
+                error_report=error_report,
+                executor=runner,
             )
+        if runner is not None:
+            runner.close()
     except TacdataError as exc:
         fail(exc)
     for w in result.warnings:

@@ -54,15 +54,30 @@ def phases(
     decode_threads: Annotated[
         bool, typer.Option(help="Let each decoder use several threads (off: one core per episode).")
     ] = False,
+    executor: Annotated[
+        str, typer.Option(help="Where episodes run: 'local' (--workers processes) or 'ray' (a Ray cluster).")
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
+        ),
+    ] = None,
 ) -> None:
     """Tactile activity by execution phase (TacPAC Q2) from gripper width and tactile video.
 
     Writes summary.json, episodes.parquet, frames.parquet, report.md, the figures and
     errors.json into OUT. Example: tacdata phases raw/ --out q2 --per-task 60
     """
+    from tacdata.executor import make_executor
     from tacdata.phases import PhaseOptions, run_phases
 
     try:
+        runner = (
+            make_executor(executor, address=address, workers=workers)
+            if executor != "local" or address
+            else None
+        )
         options = PhaseOptions(
             lag=lag,
             drop_keyframes=drop_keyframes,
@@ -101,9 +116,13 @@ def phases(
                 progress=progress,
                 warn=lambda message: typer.secho(f"warning: {message}", err=True, fg=typer.colors.YELLOW),
                 on_plan=lambda n: setattr(bar, "total", n),
+                executor=runner,
             )
         except TacdataError as exc:
             fail(exc)
+        finally:
+            if runner is not None:
+                runner.close()
     tr = summary.phases["transition"]
     ratio = f"{tr.ratio_mean:.2f}x" if tr.ratio_mean is not None else "n/a"
     typer.echo(

@@ -7,7 +7,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from typer.testing import CliRunner
 
+from tacdata.cli.main import app
 from tacdata.executor import RayExecutor
 from tacdata.ingest import IngestOptions, ingest
 from tacdata.ingest.txn import sidecar
@@ -107,7 +109,9 @@ def test_resume_after_driver_crash_redoes_no_staged_episode(
 def test_phases_on_ray_gives_identical_summary(ray_cluster: Any, raw_session: Path, tmp_path: Path) -> None:
     local, on_ray = tmp_path / "local", tmp_path / "ray"
     run_phases([raw_session], local, figures=False, workers=1)
-    run_phases([raw_session], on_ray, figures=False, executor=RayExecutor())
+    args = ["phases", str(raw_session), "-o", str(on_ray), "--no-figures", "--executor", "ray"]
+    result = CliRunner().invoke(app, [*args, "--address", ray_cluster.address])
+    assert result.exit_code == 0, result.output
     assert (on_ray / "summary.json").read_bytes() == (local / "summary.json").read_bytes()
     assert (on_ray / "errors.json").read_text() == (local / "errors.json").read_text()
     import pyarrow.parquet as pq
