@@ -1,0 +1,118 @@
+"""Ray executor benchmark: ingest and phases of 20 small episodes, local pool vs Ray, same run.
+
+Records (once) a 20-episode synthetic session at the test sizes, starts a local Ray cluster
+with as many CPUs as the local pool has workers (loopback only), warms its workers with one
+trivial task each, then times, interleaved per repeat:
+
+1. ``ingest`` with the local process pool (``workers=N``) and through ``RayExecutor``;
+2. ``run_phases`` with ``workers=N`` and through ``RayExecutor`` (no figures).
+
+Prints seconds and the overhead ratio Ray / local (target < 1.25 for ingest on 2 cores),
+plus the cluster start-up time, which a long run pays once.
+Usage: ``.venv/bin/python benchmarks/ray.py [--episodes 20] [--workers 2] [--repeat 1] [--keep DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from tacdata.executor.ray_cluster import LOCAL_CLUSTER_ENV
+
+os.environ.update(LOCAL_CLUSTER_ENV)  # before ray is imported
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+def record(root: Path, episodes: int) -> Path:
+    """Record (once) the benchmark session: small cameras, every task preset in turn."""
+    from tacdata.synth import PRESETS, SynthConfig, record_session
+
+    out = root / f"raw_{episodes}"
+    if not out.exists():
+        tasks = tuple(PRESETS)
+        per_task = max(1, episodes // len(tasks))
+        config = SynthConfig(
+            tasks=tasks, episodes=per_task, seed=11, rgb_size=(96, 128), tactile_size=(120, 160)
+        )
+        record_session(out, config, workers=2)
+    return out
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+def time_ingest(raw: Path, out: Path, workers: int, executor: object | None) -> tuple[float, int]:
+    """Seconds and frames of a fresh ingest of ``raw`` into ``out``."""
+    from tacdata.ingest import ingest
+    from tacdata.schema import default_schema
+
+    shutil.rmtree(out, ignore_errors=True)
+    started = time.perf_counter()
+    result = ingest([raw], schema=default_schema(), out=out, workers=workers, executor=executor)
+    return time.perf_counter() - started, result.frames
+
+
+def time_phases(raw: Path, out: Path, workers: int, executor: object | None) -> float:
+    """Seconds of a fresh ``run_phases`` over ``raw`` (no figures)."""
+    from tacdata.phases import run_phases
+
+    shutil.rmtree(out, ignore_errors=True)
+    started = time.perf_counter()
+    run_phases([raw], out, figures=False, workers=workers, executor=executor)
+    return time.perf_counter() - started
+
+
+def main() -> None:
+    """Run the benchmark and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--keep", type=Path, default=None, help="reuse/keep the session in DIR")
+    args = parser.parse_args()
+    root = args.keep or Path(tempfile.mkdtemp(prefix="tacdata-bench-ray-"))
+    root.mkdir(parents=True, exist_ok=True)
+    raw = record(root, args.episodes)
+    n = len(list(raw.glob("*/*/episode_*")))
+
+    from tacdata.executor import RayExecutor
+
+    started = time.perf_counter()
+    ray_exec = RayExecutor(num_cpus=args.workers)
+    list(ray_exec.map(_noop, list(range(args.workers))))
+    startup = time.perf_counter() - started
+    rows: dict[str, list[float]] = {
+        "ingest local": [],
+        "ingest ray": [],
+        "phases local": [],
+        "phases ray": [],
+    }
+    frames = 0
+    try:
+        for _ in range(args.repeat):
+            t, frames = time_ingest(raw, root / "ds_local", args.workers, None)
+            rows["ingest local"].append(t)
+            rows["ingest ray"].append(time_ingest(raw, root / "ds_ray", args.workers, ray_exec)[0])
+            rows["phases local"].append(time_phases(raw, root / "q2_local", args.workers, None))
+            rows["phases ray"].append(time_phases(raw, root / "q2_ray", args.workers, ray_exec))
+    finally:
+        ray_exec.close()
+    best = {k: min(v) for k, v in rows.items()}
+    print(f"{n} episodes, {frames} frames, {args.workers} workers / Ray CPUs, best of {args.repeat}")
+    print(f"Ray local cluster start-up (once per run): {startup:.1f} s")
+    print("| stage | local | Ray | Ray / local (target < 1.25) |")
+    print("|---|---|---|---|")
+    for stage in ("ingest", "phases"):
+        a, b = best[f"{stage} local"], best[f"{stage} ray"]
+        print(f"| {stage} | {a:.1f} s | {b:.1f} s | **{b / a:.2f}** |")
+    if args.keep is None:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
