@@ -39,7 +39,8 @@ def _register_optional() -> None:
     """Attach command modules that exist; each registers itself on ``app``."""
     import importlib
 
-    for name in ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray"):
+    commands = ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray", "pipeline")
+    for name in commands:
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")
         except ModuleNotFoundError as exc:
