@@ -17,11 +17,15 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from tacdata.executor.ray_cluster import LOCAL_CLUSTER_ENV
+# this file is called ray.py: keep its folder off the path so `import ray` finds Ray
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+from tacdata.executor.ray_cluster import LOCAL_CLUSTER_ENV  # noqa: E402
 
 os.environ.update(LOCAL_CLUSTER_ENV)  # before ray is imported
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -46,15 +50,33 @@ def _noop(x: int) -> int:
     return x
 
 
-def time_ingest(raw: Path, out: Path, workers: int, executor: object | None) -> tuple[float, int]:
-    """Seconds and frames of a fresh ingest of ``raw`` into ``out``."""
-    from tacdata.ingest import ingest
+def time_ingest(
+    raw: Path, out: Path, workers: int, executor: object | None
+) -> tuple[float, int, list[float]]:
+    """Seconds, frames, and per-episode seconds the driver spent appending (executor runs only).
+
+    Through an executor, ingest hears a ``frames`` event when a staged episode reaches the
+    driver and an ``episode`` event once the writer appended it: the gap is the serial part.
+    """
+    from tacdata.ingest import ProgressEvent, ingest
     from tacdata.schema import default_schema
+
+    appending: list[float] = []
+    arrived = [0.0]
+
+    def on_progress(e: ProgressEvent) -> None:
+        if e.kind == "frames":
+            arrived[0] = time.perf_counter()
+        elif e.kind == "episode" and e.status == "done" and arrived[0]:
+            appending.append(time.perf_counter() - arrived[0])
+            arrived[0] = 0.0
 
     shutil.rmtree(out, ignore_errors=True)
     started = time.perf_counter()
-    result = ingest([raw], schema=default_schema(), out=out, workers=workers, executor=executor)
-    return time.perf_counter() - started, result.frames
+    result = ingest(
+        [raw], schema=default_schema(), out=out, workers=workers, executor=executor, progress=on_progress
+    )
+    return time.perf_counter() - started, result.frames, appending
 
 
 def time_phases(raw: Path, out: Path, workers: int, executor: object | None) -> float:
@@ -86,6 +108,9 @@ def main() -> None:
     ray_exec = RayExecutor(num_cpus=args.workers)
     list(ray_exec.map(_noop, list(range(args.workers))))
     startup = time.perf_counter() - started
+    import ray
+
+    nodes = sorted({n["NodeManagerAddress"] for n in ray.nodes() if n["Alive"]})
     rows: dict[str, list[float]] = {
         "ingest local": [],
         "ingest ray": [],
@@ -93,23 +118,34 @@ def main() -> None:
         "phases ray": [],
     }
     frames = 0
+    appends: list[list[float]] = []
     try:
         for _ in range(args.repeat):
-            t, frames = time_ingest(raw, root / "ds_local", args.workers, None)
+            t, frames, _ = time_ingest(raw, root / "ds_local", args.workers, None)
             rows["ingest local"].append(t)
-            rows["ingest ray"].append(time_ingest(raw, root / "ds_ray", args.workers, ray_exec)[0])
+            t, _, append = time_ingest(raw, root / "ds_ray", args.workers, ray_exec)
+            rows["ingest ray"].append(t)
+            appends.append(append)
             rows["phases local"].append(time_phases(raw, root / "q2_local", args.workers, None))
             rows["phases ray"].append(time_phases(raw, root / "q2_ray", args.workers, ray_exec))
     finally:
         ray_exec.close()
     best = {k: min(v) for k, v in rows.items()}
     print(f"{n} episodes, {frames} frames, {args.workers} workers / Ray CPUs, best of {args.repeat}")
-    print(f"Ray local cluster start-up (once per run): {startup:.1f} s")
+    print(f"Ray local cluster start-up (once per run): {startup:.1f} s, node addresses {nodes}")
     print("| stage | local | Ray | Ray / local (target < 1.25) |")
     print("|---|---|---|---|")
     for stage in ("ingest", "phases"):
         a, b = best[f"{stage} local"], best[f"{stage} ray"]
         print(f"| {stage} | {a:.1f} s | {b:.1f} s | **{b / a:.2f}** |")
+    per_ep = min(appends, key=sum)
+    a = sum(per_ep) / len(per_ep)
+    s_ep = best["ingest local"] * args.workers / n
+    print(
+        f"driver append (serial): {a * 1000:.0f} ms/episode (first {per_ep[0] * 1000:.0f}, "
+        f"last {per_ep[-1] * 1000:.0f}); staging: ~{s_ep:.1f} core-s/episode; "
+        f"ingest speed-up saturates near {s_ep / a:.0f} cores in all"
+    )
     if args.keep is None:
         shutil.rmtree(root, ignore_errors=True)
 

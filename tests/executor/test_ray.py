@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tacdata.cli.main import app
-from tacdata.executor import RayExecutor
+from tacdata.executor import LocalExecutor, RayExecutor
 from tacdata.ingest import IngestOptions, ingest
 from tacdata.ingest.txn import sidecar
 from tacdata.phases import run_phases
@@ -51,14 +51,21 @@ def test_ingest_on_ray_equals_local(
     assert len(again.skipped) == 5 and not again.written
 
 
+def test_ingest_through_local_executor_equals_local_pool(
+    raw_session: Path, local_dataset: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "local executor"
+    ingest([raw_session], schema=default_schema(), out=out, options=OPTIONS, executor=LocalExecutor(2))
+    assert_same_dataset(out, local_dataset)
+
+
 def test_killed_worker_is_retried_with_identical_result(
     ray_cluster: Any, raw_session: Path, local_dataset: Path, tmp_path: Path
 ) -> None:
     markers = tmp_path / "markers"
     markers.mkdir()
     ids = sorted(p.relative_to(raw_session).as_posix() for p in raw_session.glob("*/*/episode_*"))
-    readers = [str(e) for e in ids]
-    victims = {readers[1]: "before", readers[3]: "after"}
+    victims = {ids[1]: "before", ids[3]: "after"}  # dies before staging / once it is on disk
     executor = Wrapped(RayExecutor(max_retries=2), partial(KillOnce, markers=markers, victims=victims))
     out = tmp_path / "killed"
     result = ingest([raw_session], schema=default_schema(), out=out, options=OPTIONS, executor=executor)
