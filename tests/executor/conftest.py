@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -12,9 +11,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from tacdata.executor.ray_cluster import LOCAL_CLUSTER_ENV
+from tacdata.executor.ray_cluster import local_cluster_env
 
-os.environ.update(LOCAL_CLUSTER_ENV)  # before ray is imported: bind 127.0.0.1 only
+local_cluster_env()  # before ray is imported: bind 127.0.0.1 only
 
 #: Object store per node: tasks return small results, videos stay on disk.
 STORE_BYTES = 80 * 1024**2
@@ -23,6 +22,7 @@ STORE_BYTES = 80 * 1024**2
 @pytest.fixture(scope="module")
 def ray_cluster() -> Iterator[Any]:
     """A head node and one worker node, 1 CPU each, all on 127.0.0.1; torn down after the module."""
+    local_cluster_env()  # also when something imported ray before this module
     import ray
     from ray.cluster_utils import Cluster
 
