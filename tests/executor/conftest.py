@@ -28,13 +28,29 @@ def ray_cluster() -> Iterator[Any]:
 
     cluster = None
     try:
-        cluster = Cluster(
-            initialize_head=True,
-            head_node_args={"num_cpus": 1, "include_dashboard": False, "object_store_memory": STORE_BYTES},
-        )
-        cluster.add_node(num_cpus=1, object_store_memory=STORE_BYTES)
-        ray.init(address=cluster.address, logging_level="WARNING")
-        cluster.wait_for_nodes()
+        # Ray waits a fixed 30 s for a raylet to register; on a loaded 2-core machine that can
+        # run out, so a failed start is torn down and tried again before the tests give up.
+        for attempt in range(3):
+            try:
+                cluster = Cluster(
+                    initialize_head=True,
+                    head_node_args={
+                        "num_cpus": 1,
+                        "include_dashboard": False,
+                        "object_store_memory": STORE_BYTES,
+                    },
+                )
+                cluster.add_node(num_cpus=1, object_store_memory=STORE_BYTES)
+                ray.init(address=cluster.address, logging_level="WARNING")
+                cluster.wait_for_nodes()
+                break
+            except Exception:
+                ray.shutdown()
+                if cluster is not None:
+                    cluster.shutdown()
+                    cluster = None
+                if attempt == 2:
+                    raise
         yield cluster
     finally:
         ray.shutdown()
