@@ -3,14 +3,25 @@
 from __future__ import annotations
 
 import sys
-from typing import NoReturn
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
 from tqdm import tqdm
 
 from tacdata.errors import TacdataError
 
-__all__ = ["EXIT_FAILED", "EXIT_USAGE", "fail", "progress_bar"]
+if TYPE_CHECKING:
+    from tacdata.executor import Executor
+
+__all__ = [
+    "EXIT_FAILED",
+    "EXIT_USAGE",
+    "AddressOption",
+    "ExecutorOption",
+    "choose_executor",
+    "fail",
+    "progress_bar",
+]
 
 EXIT_FAILED = 1  # the work ran and found problems
 EXIT_USAGE = 2  # bad usage or input stopped the run
@@ -27,3 +38,25 @@ def progress_bar(total: int | None, desc: str, unit: str = "it") -> tqdm:
     return tqdm(
         total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=False, disable=None
     )
+
+
+#: ``--executor`` of the commands that map work over episodes (ingest, phases).
+ExecutorOption = Annotated[
+    str, typer.Option(help="Where episodes run: 'local' (--workers processes) or 'ray' (a Ray cluster).")
+]
+#: ``--address`` of those commands.
+AddressOption = Annotated[
+    str | None,
+    typer.Option(
+        help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
+    ),
+]
+
+
+def choose_executor(executor: str, address: str | None, workers: int | None) -> Executor | None:
+    """The executor named on the command line; ``None`` keeps the command's own local pool."""
+    if executor == "local" and not address:
+        return None
+    from tacdata.executor import make_executor
+
+    return make_executor(executor, address=address, workers=workers)

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, fail, progress_bar
+from tacdata.cli.common import EXIT_FAILED, AddressOption, ExecutorOption, choose_executor, fail, progress_bar
 from tacdata.errors import TacdataError
 
 
@@ -55,15 +55,8 @@ def ingest(
     commit_every: Annotated[
         float, typer.Option(help="Make new episodes visible at least every S seconds.")
     ] = 60.0,
-    executor: Annotated[
-        str, typer.Option(help="Where episodes run: 'local' (--workers processes) or 'ray' (a Ray cluster).")
-    ] = "local",
-    address: Annotated[
-        str | None,
-        typer.Option(
-            help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
-        ),
-    ] = None,
+    executor: ExecutorOption = "local",
+    address: AddressOption = None,
 ) -> None:
     """Ingest raw episodes into one LeRobot v3.0 dataset (appends; skips episodes already in it).
 
@@ -79,14 +72,8 @@ def ingest(
         raise typer.BadParameter(
             f"expected 'encode' or 'copy', got {tactile_video!r}", param_hint="--tactile-video"
         )
-    from tacdata.executor import make_executor
-
     try:
-        runner = (
-            make_executor(executor, address=address, workers=workers)
-            if executor != "local" or address
-            else None
-        )
+        runner = choose_executor(executor, address, workers)
         rig = load_schema(schema)
         options = IngestOptions(
             repo_id=repo_id,

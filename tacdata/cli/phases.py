@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, fail, progress_bar
+from tacdata.cli.common import EXIT_FAILED, AddressOption, ExecutorOption, choose_executor, fail, progress_bar
 from tacdata.errors import TacdataError
 
 
@@ -54,30 +54,18 @@ def phases(
     decode_threads: Annotated[
         bool, typer.Option(help="Let each decoder use several threads (off: one core per episode).")
     ] = False,
-    executor: Annotated[
-        str, typer.Option(help="Where episodes run: 'local' (--workers processes) or 'ray' (a Ray cluster).")
-    ] = "local",
-    address: Annotated[
-        str | None,
-        typer.Option(
-            help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
-        ),
-    ] = None,
+    executor: ExecutorOption = "local",
+    address: AddressOption = None,
 ) -> None:
     """Tactile activity by execution phase (TacPAC Q2) from gripper width and tactile video.
 
     Writes summary.json, episodes.parquet, frames.parquet, report.md, the figures and
     errors.json into OUT. Example: tacdata phases raw/ --out q2 --per-task 60
     """
-    from tacdata.executor import make_executor
     from tacdata.phases import PhaseOptions, run_phases
 
     try:
-        runner = (
-            make_executor(executor, address=address, workers=workers)
-            if executor != "local" or address
-            else None
-        )
+        runner = choose_executor(executor, address, workers)
         options = PhaseOptions(
             lag=lag,
             drop_keyframes=drop_keyframes,
