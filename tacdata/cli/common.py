@@ -48,7 +48,7 @@ ExecutorOption = Annotated[
 AddressOption = Annotated[
     str | None,
     typer.Option(
-        help="Ray cluster to join with --executor ray (HOST:PORT or auto) [default: start one here]."
+        help="Ray cluster to join with --executor ray (HOST:PORT or auto; default: start one here)."
     ),
 ]
 

@@ -18,7 +18,7 @@ def ingest(
     schema: Annotated[
         str, typer.Option("--schema", "-s", help="Rig schema YAML, or the name of a shipped one.")
     ] = "flexiv_intac",
-    workers: Annotated[int | None, typer.Option(help="Episodes staged in parallel [default: cores].")] = None,
+    workers: Annotated[int | None, typer.Option(help="Episodes staged in parallel (default: cores).")] = None,
     keep_going: Annotated[
         bool, typer.Option("--keep-going", "-k", help="Report bad episodes (JSON) and ingest the rest.")
     ] = False,
@@ -46,11 +46,11 @@ def ingest(
     tactile_crf: Annotated[int, typer.Option(help="Tactile view feature CRF.")] = 30,
     tactile_gop: Annotated[int, typer.Option(help="Tactile view feature keyframe interval.")] = 2,
     tolerance_ms: Annotated[
-        float | None, typer.Option(help="Frame-to-tick tolerance [default: schema, or half a period].")
+        float | None, typer.Option(help="Frame-to-tick tolerance (default: schema, or half a period).")
     ] = None,
-    max_hold: Annotated[int | None, typer.Option(help="Ticks a gap may be held [default: schema].")] = None,
+    max_hold: Annotated[int | None, typer.Option(help="Ticks a gap may be held (default: schema).")] = None,
     error_report: Annotated[
-        Path | None, typer.Option(help="JSON error report path [default: OUT.errors.json].")
+        Path | None, typer.Option(help="JSON error report path (default: OUT.errors.json).")
     ] = None,
     commit_every: Annotated[
         float, typer.Option(help="Make new episodes visible at least every S seconds.")
