@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import heapq
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -37,6 +37,7 @@ __all__ = [
     "marker_message",
     "metadata_message",
     "session_episodes",
+    "write_session",
 ]
 
 ImageMode = Literal["mixed", "packets"]
@@ -129,6 +130,68 @@ def marker_message(at_ns: int, start: bool, style: Literal["bool", "string"]) ->
     if style == "bool":
         return Outgoing(at_ns, TOPICS["marker"], "bool", at_ns, {"flag": start})
     return Outgoing(at_ns, TOPICS["marker"], "text", at_ns, {"text": "start" if start else "stop"})
+
+
+def _with_metadata(episode: EpisodeReader, images: ImageMode) -> Iterator[Outgoing]:
+    messages = episode_messages(episode, images=images)
+    first = next(messages)
+    yield metadata_message(episode, first.log_ns)
+    yield first
+    yield from messages
+
+
+def _framed(
+    episode: EpisodeReader, images: ImageMode, marker: Literal["bool", "string"]
+) -> Iterator[Outgoing]:
+    """An episode between start and stop markers (1 ms before the first and after the last message)."""
+    messages = episode_messages(episode, images=images)
+    first = next(messages)
+    start = first.log_ns - 1_000_000
+    yield marker_message(start, True, marker)
+    yield metadata_message(episode, start)
+    yield first
+    last = first.log_ns
+    for item in messages:
+        last = max(last, item.log_ns)
+        yield item
+    yield marker_message(last + 1_000_000, False, marker)
+
+
+def write_session(
+    session: Path,
+    out: Path,
+    *,
+    suffix: str,
+    images: ImageMode,
+    split: bool,
+    marker: Literal["bool", "string"],
+    write: Callable[[Path, Iterator[Outgoing]], object],
+) -> list[Path]:
+    """Write a folder session through ``write``: one file per episode, or one split recording.
+
+    Per-episode files keep the episode path (``<date>/<operator>/episode_NNNN<suffix>``) and
+    start with a metadata message; a split recording (``session<suffix>``) frames every episode
+    between start and stop markers.
+    """
+    episodes = session_episodes(Path(session))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if split:
+        target = out / f"session{suffix}"
+
+        def all_messages() -> Iterator[Outgoing]:
+            for ep in episodes:
+                yield from _framed(ep, images, marker)
+
+        write(target, all_messages())
+        return [target]
+    written = []
+    for ep in episodes:
+        target = out / f"{ep.episode_id}{suffix}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        write(target, _with_metadata(ep, images))
+        written.append(target)
+    return written
 
 
 def _table_messages(episode: EpisodeReader) -> list[Outgoing]:

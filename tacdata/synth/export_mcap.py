@@ -18,8 +18,8 @@ from typing import Any, Literal
 import numpy as np
 
 from tacdata.errors import TacdataError
-from tacdata.synth.export_common import ImageMode, Outgoing, session_episodes
-from tacdata.synth.export_rosbag import ROS_TYPES, RosMessages, _framed, _with_metadata
+from tacdata.synth.export_common import ImageMode, Outgoing, write_session
+from tacdata.synth.export_rosbag import ROS_TYPES, RosMessages
 
 __all__ = ["export_mcap", "write_mcap"]
 
@@ -49,25 +49,15 @@ def export_mcap(
         compression: Chunk compression.
         chunk_size: Target chunk size in bytes (smaller chunks: finer recovery of a cut file).
     """
-    episodes = session_episodes(Path(session))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if split:
-        target = out / "session.mcap"
-
-        def all_messages() -> Iterator[Outgoing]:
-            for ep in episodes:
-                yield from _framed(ep, images, marker)
-
-        _write(target, all_messages(), encoding, compression, chunk_size)
-        return [target]
-    written = []
-    for ep in episodes:
-        target = out / f"{ep.episode_id}.mcap"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        _write(target, _with_metadata(ep, images), encoding, compression, chunk_size)
-        written.append(target)
-    return written
+    return write_session(
+        session,
+        out,
+        suffix=".mcap",
+        images=images,
+        split=split,
+        marker=marker,
+        write=lambda target, messages: _write(target, messages, encoding, compression, chunk_size),
+    )
 
 
 def write_mcap(

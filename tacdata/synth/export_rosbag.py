@@ -15,15 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from tacdata.errors import TacdataError
-from tacdata.synth.export_common import (
-    ImageMode,
-    Outgoing,
-    as_uint8,
-    episode_messages,
-    marker_message,
-    metadata_message,
-    session_episodes,
-)
+from tacdata.synth.export_common import ImageMode, Outgoing, as_uint8, write_session
 
 __all__ = ["ROS_TYPES", "RosMessages", "export_rosbag"]
 
@@ -140,50 +132,17 @@ def export_rosbag(
         split: One bag for the whole session, episodes delimited by ``/episode`` markers.
         marker: Marker message type when ``split``: ``std_msgs/Bool`` or ``std_msgs/String``.
     """
-    episodes = session_episodes(Path(session))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     codec = RosMessages(ros_version)
     suffix = ".bag" if ros_version == 1 else ""
-    if split:
-        target = out / f"session{suffix}"
-
-        def all_messages() -> Iterator[Outgoing]:
-            for ep in episodes:
-                yield from _framed(ep, images, marker)
-
-        _write_bag(target, all_messages(), codec, ros_version, storage)
-        return [target]
-    written = []
-    for ep in episodes:
-        target = out / f"{ep.episode_id}{suffix}"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        _write_bag(target, _with_metadata(ep, images), codec, ros_version, storage)
-        written.append(target)
-    return written
-
-
-def _with_metadata(episode: Any, images: ImageMode) -> Iterator[Outgoing]:
-    messages = episode_messages(episode, images=images)
-    first = next(messages)
-    yield metadata_message(episode, first.log_ns)
-    yield first
-    yield from messages
-
-
-def _framed(episode: Any, images: ImageMode, marker: Literal["bool", "string"]) -> Iterator[Outgoing]:
-    """An episode between start and stop markers (1 ms before the first and after the last message)."""
-    messages = episode_messages(episode, images=images)
-    first = next(messages)
-    start = first.log_ns - 1_000_000
-    yield marker_message(start, True, marker)
-    yield metadata_message(episode, start)
-    yield first
-    last = first.log_ns
-    for item in messages:
-        last = max(last, item.log_ns)
-        yield item
-    yield marker_message(last + 1_000_000, False, marker)
+    return write_session(
+        session,
+        out,
+        suffix=suffix,
+        images=images,
+        split=split,
+        marker=marker,
+        write=lambda target, messages: _write_bag(target, messages, codec, ros_version, storage),
+    )
 
 
 def _write_bag(
