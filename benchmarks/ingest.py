@@ -4,10 +4,14 @@ Records 3 synthetic ``plug`` episodes (480x640 cameras and tactile sensors, 1,13
 then times, on the same machine in the same run, writing the 256x640 canvas (libsvtav1,
 crf 30, GOP 2) of every control tick:
 
-* ``plain``: one PyAV loop that decodes the four canvas views, tiles and encodes (lower bound);
+* ``plain``: one PyAV loop that decodes the four canvas views, tiles and encodes;
 * ``lerobot``: LeRobot 0.4.4's default path, ``add_frame`` (PNG per frame) + ``save_episode``;
 * ``lerobot-streaming``: the same with ``streaming_encoding=True``;
 * ``tacdata``: ``tacdata.ingest.ingest`` (workers 1, and one per core);
+
+the plain loop and both LeRobot paths twice: tiling as a script does (RGB at full size, then
+an OpenCV area resize) and tiling as tacdata does (FFmpeg scales to the tile while converting
+to RGB), so the LeRobot ratios can be read with or without tacdata's tiling advantage;
 
 checks every dataset's decoded frame count equals its rows, and prints ratios. Then it
 measures the tactile encode time with ``--tactile-video copy`` against re-encoding, and the
@@ -45,9 +49,13 @@ def _record(session: Path, size: tuple[int, int]) -> None:
     record_session(session, config, workers=2)
 
 
-def _canvas_frames(ep: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _canvas_frames(ep: Path, *, scaled: bool) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """A plain PyAV loop over one episode: four decoders in lock-step (FFmpeg's own frame
     threading, no prefetch threads), RGB frames tiled with ``tacdata.canvas.compose``.
+
+    ``scaled=False`` converts each frame to RGB at full size and resizes it with OpenCV (what a
+    script does); ``scaled=True`` lets FFmpeg's scaler produce the tile's size during the RGB
+    conversion, the trick tacdata uses, so the loop is a lower bound for tacdata's own work.
 
     Yields ``(canvas, state, action)`` per control tick; a camera that dropped frames ends
     early and holds its last frame.
@@ -57,6 +65,7 @@ def _canvas_frames(ep: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarra
 
     from tacdata.canvas import compose
     from tacdata.schema import default_schema
+    from tacdata.video.scale import frame_to_array
 
     layout = default_schema().canvas_layout
     table = pl.read_csv(ep / "observation.state.joint_position" / "data.csv")
@@ -69,6 +78,7 @@ def _canvas_frames(ep: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarra
     for name, c in containers.items():
         c.streams.video[0].thread_type = "AUTO"
         decoders[name] = c.decode(video=0)
+    sizes = {t.source: t.scaled_size for t in layout.tiles}
     buf = np.zeros((layout.height, layout.width, 3), np.uint8)
     images: dict[str, np.ndarray] = {}
     try:
@@ -76,28 +86,28 @@ def _canvas_frames(ep: Path) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarra
             for name, dec in decoders.items():
                 frame = next(dec, None)
                 if frame is not None:
-                    images[name] = frame.to_ndarray(format="rgb24")
+                    images[name] = frame_to_array(frame, size=sizes[name] if scaled else None)
             yield compose(layout, images, out=buf), state[t], state[min(t + 1, n - 1)]
     finally:
         for c in containers.values():
             c.close()
 
 
-def plain(episodes: list[Path], out: Path) -> int:
-    """The lower bound: decode, tile and encode (LeRobot's codec settings), nothing else."""
+def plain(episodes: list[Path], out: Path, *, scaled: bool) -> int:
+    """Decode, tile and encode (LeRobot's codec settings), nothing else."""
     from tacdata.video.encode import VideoEncoder, VideoSettings
 
     out.mkdir(parents=True, exist_ok=True)
     frames = 0
     for k, ep in enumerate(episodes):
         with VideoEncoder(out / f"ep{k}.mp4", width=640, height=256, fps=30, settings=VideoSettings()) as enc:
-            for canvas, _, _ in _canvas_frames(ep):
+            for canvas, _, _ in _canvas_frames(ep, scaled=scaled):
                 enc.write(canvas)
                 frames += 1
     return frames
 
 
-def lerobot_record(episodes: list[Path], out: Path, *, streaming: bool) -> int:
+def lerobot_record(episodes: list[Path], out: Path, *, streaming: bool, scaled: bool) -> int:
     """LeRobot 0.4.4's own recording path, with or without streaming encoding."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -121,7 +131,7 @@ def lerobot_record(episodes: list[Path], out: Path, *, streaming: bool) -> int:
     frames = 0
     for ep in episodes:
         task = json.loads((ep / "metadata.json").read_text())["language_instruction"]
-        for canvas, state, action in _canvas_frames(ep):
+        for canvas, state, action in _canvas_frames(ep, scaled=scaled):
             ds.add_frame(
                 {
                     "observation.images.canvas": canvas.copy(),
@@ -261,26 +271,43 @@ def _timing(session: Path, episodes: list[Path], runs: Path, *, quick: bool) -> 
     importlib.import_module("lerobot.datasets.lerobot_dataset")  # every run starts with it imported
 
     print(f"timing on {cores} cores ({len(episodes)} episodes):", flush=True)
-    t_plain, n_plain = _timed("plain decode-tile-encode", plain, episodes, runs / "plain")
-    t_tac1, (n_tac, _) = _timed("tacdata ingest, 1 worker", tacdata_ingest, session, runs / "tacdata1", 1)
-    t_tac, _ = _timed(f"tacdata ingest, {cores} workers", tacdata_ingest, session, runs / "tacdata", None)
-    t_stream, n_stream = _timed(
-        "lerobot streaming_encoding", lerobot_record, episodes, runs / "lerobot-stream", streaming=True
+    t: dict[str, float] = {}
+    n: dict[str, int] = {}
+    for scaled, tag in ((False, "opencv"), (True, "scaled")):
+        t[f"plain-{tag}"], n[f"plain-{tag}"] = _timed(
+            f"plain loop, {tag} tiling", plain, episodes, runs / f"plain-{tag}", scaled=scaled
+        )
+    t["tacdata1"], (n["tacdata1"], _) = _timed(
+        "tacdata ingest, 1 worker", tacdata_ingest, session, runs / "tacdata1", 1
     )
-    t_lr, n_lr = _timed("lerobot add_frame+save", lerobot_record, episodes, runs / "lerobot", streaming=False)
-    best = min(t_tac1, t_tac)
+    t["tacdata"], _ = _timed(
+        f"tacdata ingest, {cores} workers", tacdata_ingest, session, runs / "tacdata", None
+    )
+    for scaled, tag in ((False, "opencv"), (True, "scaled")):
+        for streaming, kind in ((True, "lerobot-stream"), (False, "lerobot")):
+            label = f"{kind}, {tag} tiling"
+            key = f"{kind}-{tag}"
+            t[key], n[key] = _timed(
+                label, lerobot_record, episodes, runs / key, streaming=streaming, scaled=scaled
+            )
+    best = min(t["tacdata1"], t["tacdata"])
     print("frames kept (decoded == rows):")
-    for name in ("tacdata1", "tacdata", "lerobot-stream", "lerobot"):
+    for name in ("tacdata1", "tacdata", *(k for k in t if k.startswith("lerobot"))):
         print(f"  {name:28s} {frames_ok(runs / name)}")
-    print(f"frames: plain {n_plain}, tacdata {n_tac}, lerobot {n_lr}, lerobot streaming {n_stream}")
-    print("ratios (best tacdata run):")
-    print(f"  lerobot default / tacdata    {t_lr / best:5.2f}x  (target >= 3)")
-    print(f"  lerobot streaming / tacdata  {t_stream / best:5.2f}x  (target >= 1.1)")
-    print(f"  tacdata / plain loop         {best / t_plain:5.2f}x  (target <= 1.2)")
-    print(
-        f"  lerobot default / plain      {t_lr / t_plain:5.2f}x,  "
-        f"lerobot streaming / plain {t_stream / t_plain:5.2f}x"
-    )
+    print("frames: " + ", ".join(f"{k} {v}" for k, v in n.items()))
+    print("ratios (best tacdata run); LeRobot fed the canvases of the plain loop with the same tiling:")
+    for tag, what in (
+        ("opencv", "OpenCV resize, as a script tiles"),
+        ("scaled", "scaled in FFmpeg, as tacdata tiles"),
+    ):
+        print(f"  tiling: {what}")
+        print(f"    lerobot default / tacdata    {t[f'lerobot-{tag}'] / best:5.2f}x  (target >= 3)")
+        print(f"    lerobot streaming / tacdata  {t[f'lerobot-stream-{tag}'] / best:5.2f}x  (target >= 1.1)")
+        print(f"    tacdata / plain loop         {best / t[f'plain-{tag}']:5.2f}x  (target <= 1.2)")
+        print(
+            f"    lerobot default / plain      {t[f'lerobot-{tag}'] / t[f'plain-{tag}']:5.2f}x,  "
+            f"lerobot streaming / plain {t[f'lerobot-stream-{tag}'] / t[f'plain-{tag}']:5.2f}x"
+        )
     if quick:
         return
     print("tactile view features, copy vs encode (x265 GOP 120 re-encode):", flush=True)

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from tacdata.errors import DatasetError, SchemaError
+from tacdata.video.scale import resize_image
 
 __all__ = [
     "META_FILE",
@@ -32,6 +32,7 @@ __all__ = [
     "crop_tile",
     "fit_image",
     "load_layout",
+    "scaled_size",
 ]
 
 #: Where tacdata stores its own metadata inside a LeRobot dataset.
@@ -67,6 +68,15 @@ class Tile:
     h: int
     fit: Fit
     source: str
+
+    def scaled_size(self, src_w: int, src_h: int) -> tuple[int, int]:
+        """``(width, height)`` a ``src_w`` x ``src_h`` image is resized to before it is cropped.
+
+        The tile itself for a stretch fit; for a crop fit the smallest aspect-preserving size
+        that covers the tile (the centre crop of that is the tile). Decoders that scale while
+        converting take this size, so that :func:`fit_image` only has to crop.
+        """
+        return scaled_size(src_w, src_h, self.w, self.h, self.fit)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -244,23 +254,25 @@ class CanvasLayout:
         return layout
 
 
-def fit_image(image: np.ndarray, w: int, h: int, fit: Fit) -> np.ndarray:
-    """Fit an ``(H, W, 3)`` uint8 image into ``w`` x ``h`` by cover-and-crop or stretch."""
-    src_h, src_w = image.shape[:2]
+def scaled_size(src_w: int, src_h: int, w: int, h: int, fit: Fit) -> tuple[int, int]:
+    """``(width, height)`` a source image is resized to when fitted into ``w`` x ``h``."""
     if fit is Fit.STRETCH:
-        return _resize(image, w, h)
+        return w, h
     scale = max(w / src_w, h / src_h)
-    rw, rh = max(w, round(src_w * scale)), max(h, round(src_h * scale))
-    resized = _resize(image, rw, rh)
+    return max(w, round(src_w * scale)), max(h, round(src_h * scale))
+
+
+def fit_image(image: np.ndarray, w: int, h: int, fit: Fit) -> np.ndarray:
+    """Fit an ``(H, W, 3)`` uint8 image into ``w`` x ``h`` by cover-and-crop or stretch.
+
+    An image that already has the scaled size (a decoder scaled it, see
+    :meth:`Tile.scaled_size`) is only cropped.
+    """
+    src_h, src_w = image.shape[:2]
+    rw, rh = scaled_size(src_w, src_h, w, h, fit)
+    resized = resize_image(image, (rw, rh))
     x0, y0 = (rw - w) // 2, (rh - h) // 2
     return resized[y0 : y0 + h, x0 : x0 + w]
-
-
-def _resize(image: np.ndarray, w: int, h: int) -> np.ndarray:
-    if image.shape[1] == w and image.shape[0] == h:
-        return image
-    shrinking = w * h < image.shape[0] * image.shape[1]
-    return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR)
 
 
 def compose(

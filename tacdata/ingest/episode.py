@@ -9,6 +9,7 @@ memory, never a whole video.
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import time
@@ -32,6 +33,7 @@ from tacdata.schema import RigSchema, ViewSpec
 from tacdata.sources.base import EpisodeReader, StreamInfo
 from tacdata.video.decode import count_frames
 from tacdata.video.encode import VideoEncoder
+from tacdata.video.scale import ScaleTo
 
 __all__ = [
     "STAGED_FILE",
@@ -194,9 +196,10 @@ def _stage(
         else:
             warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
     stats = {f.key: VideoSampler(n) for f in features}
+    sizes = _decode_sizes(schema, features, views)
     cursors = {
         v.name: FrameCursor(
-            reader.iter_frames(v.key),
+            reader.iter_frames(v.key, size=sizes.get(v.name)),
             stream=v.key,
             episode=episode,
             expected=aligned[v.name].frames,
@@ -311,6 +314,10 @@ def _encode_all(
     timings: dict[str, float] = {"decode wait": 0.0, "compose": 0.0}
     timings.update({f"encode {f.key}": 0.0 for f in features if f.key not in copy})
     clock = time.perf_counter
+    # The loop allocates a few objects per frame and frees them by reference counting; the
+    # cyclic collector would walk every object of the lerobot/torch imports each time it ran.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     try:
         for t in range(n):
             t0 = clock()
@@ -347,6 +354,8 @@ def _encode_all(
                 timings[f"encode {f.key}"] += clock() - t0
                 t0 = clock()
     finally:
+        if gc_was_enabled:
+            gc.enable()
         for c in cursors.values():
             c.close()
         for enc in encoders.values():
@@ -354,6 +363,24 @@ def _encode_all(
     if on_frames is not None and n % 30:
         on_frames(n % 30)
     return timings
+
+
+def _decode_sizes(
+    schema: RigSchema, features: list[VideoFeature], views: list[ViewSpec]
+) -> dict[str, ScaleTo]:
+    """Per view, the size its decoder should scale frames to, when only the canvas needs it.
+
+    Scaling to the tile's cover size inside the decoder's RGB conversion (one FFmpeg pass, in
+    the decode thread) replaces a full-size conversion plus a resize on the main thread, the
+    largest per-tick cost of ingest. Views stored as their own feature keep full resolution.
+    """
+    full = {f.source for f in features if f.kind is not VideoKind.CANVAS}
+    sizes: dict[str, ScaleTo] = {}
+    for v in views:
+        tile = next((t for t in schema.canvas_layout.tiles if t.source == v.stream), None)
+        if tile is not None and v.name not in full:
+            sizes[v.name] = tile.scaled_size
+    return sizes
 
 
 def _needed_views(schema: RigSchema, features: list[VideoFeature]) -> list[ViewSpec]:

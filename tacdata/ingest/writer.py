@@ -8,9 +8,11 @@ LeRobot itself writes. Only the PNG round trip and LeRobot's own encoding are sk
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -191,7 +193,8 @@ class DatasetWriter:
         stats = compute_episode_stats({k: buffer[k] for k in numeric}, numeric)
         for key, video in staged.videos.items():
             stats[key] = reduce_video_stats(np.load(video.samples))
-        metadata = ds._save_episode_data(buffer)
+        with _images_embedded_only_if_any(ds):
+            metadata = ds._save_episode_data(buffer)
         for key in ds.meta.video_keys:
             metadata.update(self._save_video(key, ep, staged.videos[key].path))
         ds.meta.save_episode(ep, n, [staged.task], stats, metadata)
@@ -246,6 +249,29 @@ class DatasetWriter:
     def episodes(self) -> int:
         """Episodes in the dataset so far."""
         return 0 if self._ds is None else int(self._ds.meta.total_episodes)
+
+
+@contextlib.contextmanager
+def _images_embedded_only_if_any(ds: Any) -> Iterator[None]:
+    """Skip LeRobot's ``embed_images`` while saving rows of a dataset that has no image feature.
+
+    ``_save_episode_data`` always runs ``embed_images``: a row-by-row ``datasets.map`` of
+    ``embed_table_storage`` that costs about 0.7 s per episode, and that returns its input
+    unchanged when no column holds images (``require_storage_embed`` is false for every
+    column; videos are not columns). Everything else of LeRobot's writer runs as it is.
+    """
+    from datasets.features.features import require_storage_embed
+    from lerobot.datasets import lerobot_dataset
+
+    if any(require_storage_embed(f) for f in ds.hf_features.values()):
+        yield
+        return
+    original = lerobot_dataset.embed_images
+    lerobot_dataset.embed_images = lambda dataset: dataset
+    try:
+        yield
+    finally:
+        lerobot_dataset.embed_images = original
 
 
 def _quiet() -> None:

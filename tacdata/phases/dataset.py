@@ -20,6 +20,7 @@ from tacdata.errors import DatasetError, DecodeError
 from tacdata.phases.plan import EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec, schema_from_dict
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
+from tacdata.video.scale import ScaleTo
 
 __all__ = ["DatasetEpisode", "is_dataset", "plan_dataset"]
 
@@ -118,9 +119,11 @@ class DatasetEpisode:
     def frame_times_ns(self, name: str) -> np.ndarray | None:
         return None
 
-    def iter_frames(self, name: str, *, threads: bool = True) -> Iterator[Frame]:
+    def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
         """Decode the episode's frames of a video feature between its from/to timestamps."""
         import av
+
+        from tacdata.video.scale import frame_to_array
 
         if f"videos/{name}/from_timestamp" not in self._row:
             raise DatasetError(
@@ -148,7 +151,7 @@ class DatasetEpisode:
                     yield Frame(
                         index=index,
                         time_ns=round((t - start) * 1e9),
-                        image=frame.to_ndarray(format="rgb24"),
+                        image=frame_to_array(frame, size=size),
                         keyframe=bool(frame.key_frame),
                     )
                     index += 1

@@ -7,7 +7,6 @@ a Ray task.
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -186,10 +185,8 @@ def analyse_episode(
 
 
 def _frames(reader: EpisodeReader, stream: str, threads: bool) -> Iterator[Frame]:
-    """Decode a view, passing the thread choice to readers that accept one."""
-    if "threads" in inspect.signature(reader.iter_frames).parameters:
-        return reader.iter_frames(stream, threads=threads)  # type: ignore[call-arg]
-    return reader.iter_frames(stream)
+    """Decode a view at its stored resolution (the activity is defined on those pixels)."""
+    return reader.iter_frames(stream, threads=threads)
 
 
 def _metadata_fps(meta: dict[str, object], episode: str) -> float:

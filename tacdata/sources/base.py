@@ -13,9 +13,12 @@ import enum
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tacdata.video.scale import ScaleTo
 
 __all__ = [
     "EpisodeReader",
@@ -130,8 +133,17 @@ class EpisodeReader(Protocol):
         """Per-frame capture times of a video stream, without decoding it."""
         ...
 
-    def iter_frames(self, name: str) -> Iterator[Frame]:
-        """Decode a video stream frame by frame (RGB, stored resolution)."""
+    def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
+        """Decode a video stream frame by frame (RGB).
+
+        Args:
+            name: The stream.
+            threads: Let the decoder use several threads (``False``: one core per stream,
+                when episodes already run in parallel).
+            size: ``(width, height)`` to scale every frame to while decoding it (area
+                averaging when shrinking), or a function of the stored size giving it;
+                ``None``: the stored resolution.
+        """
         ...
 
     def source_files(self) -> list[Path]:

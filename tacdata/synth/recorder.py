@@ -341,8 +341,6 @@ def _gel_response(contact: np.ndarray, fps: int, tau_s: float = 0.1) -> np.ndarr
     return out
 
 
-
-
 def _waypoints(
     profile: GripperProfile, objects: int, n: int, rng: np.random.Generator
 ) -> list[tuple[int, tuple[float, float]]]:

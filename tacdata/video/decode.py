@@ -10,6 +10,7 @@ import av
 import numpy as np
 
 from tacdata.errors import DecodeError
+from tacdata.video.scale import ScaleTo, frame_to_array
 
 __all__ = ["DecodedFrame", "VideoProbe", "count_frames", "iter_decoded", "probe"]
 
@@ -67,8 +68,12 @@ def iter_decoded(
     episode: str | None = None,
     fmt: str = "rgb24",
     threads: bool = True,
+    size: ScaleTo | None = None,
 ) -> Iterator[DecodedFrame]:
     """Yield every frame of the first video stream of ``path`` in presentation order.
+
+    ``size`` (``(width, height)``) scales each frame while it is converted (FFmpeg's scaler,
+    area averaging when shrinking); ``None`` keeps the stored resolution.
 
     Keyframes are read from the decoded frames' own flags (``frame.key_frame``), never
     inferred from a nominal GOP: encoders insert scene-cut keyframes.
@@ -88,7 +93,7 @@ def iter_decoded(
                 pts_s = float(frame.pts * tb) if frame.pts is not None and tb else None
                 yield DecodedFrame(
                     index=index,
-                    image=frame.to_ndarray(format=fmt),
+                    image=frame_to_array(frame, fmt=fmt, size=size),
                     keyframe=bool(frame.key_frame),
                     pts_s=pts_s,
                 )

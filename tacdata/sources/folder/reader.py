@@ -19,6 +19,7 @@ from tacdata.errors import SourceError
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
 from tacdata.timecols import find_time_column, to_ns
 from tacdata.video.decode import iter_decoded, probe
+from tacdata.video.scale import ScaleTo
 
 __all__ = ["FolderEpisode", "discover_episodes"]
 
@@ -226,15 +227,18 @@ class FolderEpisode:
             )
         return to_ns(values.to_numpy(), col)
 
-    def iter_frames(self, name: str, *, threads: bool = True) -> Iterator[Frame]:
-        """Decode a camera stream; ``threads=False`` keeps the decoder on one core."""
+    def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
+        """Decode a camera stream; ``threads=False`` keeps the decoder on one core.
+
+        ``size`` (``(width, height)``) scales every frame to that size as it is decoded.
+        """
         info = self.stream(name)
         if not info.path.is_file():
             raise SourceError(
                 f"missing {VIDEO_FILE} in camera folder", episode=self.episode_id, stream=name, file=info.path
             )
         times = self.frame_times_ns(name)
-        for f in iter_decoded(info.path, stream=name, episode=self.episode_id, threads=threads):
+        for f in iter_decoded(info.path, stream=name, episode=self.episode_id, threads=threads, size=size):
             t = int(times[f.index]) if times is not None and f.index < len(times) else None
             yield Frame(index=f.index, time_ns=t, image=f.image, keyframe=f.keyframe)
 

@@ -28,6 +28,7 @@ from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
 from tacdata.sources.messages.tables import TableBuilder, select_field
 from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind, stream_kind
 from tacdata.sources.messages.video import REMUXABLE, Packet, PacketDecoder, codec_of, is_keyframe
+from tacdata.video.scale import ScaleTo, resize_image
 
 __all__ = ["MessageEpisode"]
 
@@ -344,11 +345,14 @@ class MessageEpisode:
             **self._context(name),
         )
 
-    def iter_frames(self, name: str, *, threads: bool = True) -> Iterator[Frame]:
-        """Decode a video topic; ``threads=False`` keeps a packet decoder on one core."""
+    def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
+        """Decode a video topic; ``threads=False`` keeps a packet decoder on one core.
+
+        ``size`` (``(width, height)``) scales every frame to that size as it is decoded.
+        """
         _, kind = self._video(name)
         if kind is MessageKind.COMPRESSED_VIDEO:
-            yield from self._iter_video_frames(name, threads=threads)
+            yield from self._iter_video_frames(name, threads=threads, size=size)
             return
         convert = raw_to_rgb if kind is MessageKind.IMAGE else compressed_to_rgb
         prev: int | None = None
@@ -362,9 +366,11 @@ class MessageEpisode:
                 raise DecodeError(
                     f"frame {index}: {exc.message}", time_s=self._time_s(t), **self._context(name)
                 ) from exc
+            if size is not None:
+                image = resize_image(image, size)
             yield Frame(index=index, time_ns=t, image=image, keyframe=True)
 
-    def _iter_video_frames(self, name: str, *, threads: bool) -> Iterator[Frame]:
+    def _iter_video_frames(self, name: str, *, threads: bool, size: ScaleTo | None) -> Iterator[Frame]:
         times: list[int] = []
         decoder: PacketDecoder | None = None
         for _raw, msg, t in self._decoded(name):
@@ -375,6 +381,7 @@ class MessageEpisode:
                     threads=threads,
                     context=self._context(name),
                     time_of=lambda i: (times[i] - self._start_ns()) if i < len(times) else None,
+                    size=size,
                 )
             elif codec != decoder.codec:
                 raise DecodeError(

@@ -17,6 +17,7 @@ import av
 import numpy as np
 
 from tacdata.errors import DecodeError
+from tacdata.video.scale import ScaleTo, frame_to_array
 
 __all__ = ["CODECS", "Packet", "PacketDecoder", "codec_of", "is_keyframe"]
 
@@ -92,6 +93,7 @@ class PacketDecoder:
         threads: Let FFmpeg decode with frame threads.
         context: ``episode``/``stream``/``file`` for error messages.
         time_of: Packet index to its time in nanoseconds from the episode start, for error messages.
+        size: ``(width, height)`` to scale frames to while converting them; ``None``: as stored.
     """
 
     def __init__(
@@ -101,8 +103,10 @@ class PacketDecoder:
         threads: bool = True,
         context: dict[str, Any] | None = None,
         time_of: Callable[[int], int | None] | None = None,
+        size: ScaleTo | None = None,
     ) -> None:
         self.codec = codec
+        self._size = size
         self._context = context or {}
         self._time_of = time_of or (lambda i: None)
         try:
@@ -155,7 +159,7 @@ class PacketDecoder:
                     self._next,
                 )
             self._next += 1
-            yield pts, frame.to_ndarray(format="rgb24"), bool(frame.key_frame)
+            yield pts, frame_to_array(frame, size=self._size), bool(frame.key_frame)
 
     def _error(self, message: str, index: int | None) -> DecodeError:
         time_ns = self._time_of(index) if index is not None else None
