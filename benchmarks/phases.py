@@ -179,7 +179,9 @@ def main() -> int:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver"))
+    # spawn, not forkserver: a process has one forkserver, and starting it here (without
+    # tacdata's preload) would make every later pool of run_phases import the analysis again
+    pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
     list(pool.map(_decode_one, videos[:2]))  # warm
     best = {}
     for _ in range(args.repeats):

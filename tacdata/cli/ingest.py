@@ -55,6 +55,13 @@ def ingest(
     commit_every: Annotated[
         float, typer.Option(help="Make new episodes visible at least every S seconds.")
     ] = 60.0,
+    decoder_scaling: Annotated[
+        bool,
+        typer.Option(
+            help="Scale views to their tiles while FFmpeg converts them to RGB (fast); "
+            "--no-decoder-scaling: full-size RGB, then OpenCV's area resize (default: on)."
+        ),
+    ] = True,
     executor: ExecutorOption = "local",
     address: AddressOption = None,
 ) -> None:
@@ -88,6 +95,7 @@ def ingest(
             tolerance_s=tolerance_ms / 1000 if tolerance_ms is not None else None,
             max_hold=max_hold,
             commit_every_s=commit_every,
+            decoder_scaling=decoder_scaling,
         )
         started = time.monotonic()
         with progress_bar(total=None, desc="ingest", unit="ep") as bar:

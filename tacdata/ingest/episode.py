@@ -29,6 +29,7 @@ from tacdata.ingest.numeric import read_numeric
 from tacdata.ingest.options import IngestOptions, TactileMode, VideoFeature, VideoKind
 from tacdata.ingest.remux import CONTAINER_SUFFIXES, can_remux, remux
 from tacdata.ingest.stats import VideoSampler
+from tacdata.malloc import keep_freed_memory
 from tacdata.schema import RigSchema, ViewSpec
 from tacdata.sources.base import EpisodeReader, StreamInfo
 from tacdata.video.decode import count_frames
@@ -152,6 +153,7 @@ def stage_episode(
         TacdataError: Any problem with the episode, with its id attached.
     """
     episode = reader.episode_id
+    keep_freed_memory()  # per-frame buffers reused, not re-faulted from the kernel
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole config at info level
     ffmpeg_quiet()  # and never PyAV's Python log callback while decoders run in threads
     try:
@@ -196,7 +198,7 @@ def _stage(
         else:
             warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
     stats = {f.key: VideoSampler(n) for f in features}
-    sizes = _decode_sizes(schema, features, views)
+    sizes = _decode_sizes(schema, features, views) if _scale_in_decoder(options) else {}
     cursors = {
         v.name: FrameCursor(
             reader.iter_frames(v.key, size=sizes.get(v.name)),
@@ -365,6 +367,11 @@ def _encode_all(
     return timings
 
 
+def _scale_in_decoder(options: IngestOptions) -> bool:
+    """Whether canvas views may be scaled by FFmpeg (its scaler keeps 4:2:0 chroma)."""
+    return options.decoder_scaling and options.canvas_video.pix_fmt in CHROMA_420
+
+
 def _decode_sizes(
     schema: RigSchema, features: list[VideoFeature], views: list[ViewSpec]
 ) -> dict[str, ScaleTo]:
@@ -381,6 +388,10 @@ def _decode_sizes(
         if tile is not None and v.name not in full:
             sizes[v.name] = tile.scaled_size
     return sizes
+
+
+#: Pixel formats whose chroma is subsampled 2x2: scaling in FFmpeg loses nothing they keep.
+CHROMA_420 = frozenset({"yuv420p", "yuvj420p", "nv12", "yuv420p10le"})
 
 
 def _needed_views(schema: RigSchema, features: list[VideoFeature]) -> list[ViewSpec]:

@@ -74,6 +74,12 @@ class IngestOptions:
         tolerance_s: Override of the schema's alignment tolerance in seconds.
         max_hold: Override of the schema's hold limit in ticks.
         decode_threads: Decode source streams in background threads.
+        decoder_scaling: Scale each canvas view to its tile inside FFmpeg's conversion to RGB
+            (one pass in the decode thread; about 1.5x faster ingest) instead of converting
+            at full size and resizing with OpenCV's area filter. The two differ by about one
+            8-bit level once the canvas is stored in 4:2:0, because FFmpeg's scaler keeps
+            chroma at 4:2:0 resolution; with a 4:4:4 canvas (``canvas_video.pix_fmt``)
+            tacdata always resizes with OpenCV.
         commit_every_s: Make appended episodes visible at least this often (seconds).
     """
 
@@ -89,6 +95,7 @@ class IngestOptions:
     tolerance_s: float | None = None
     max_hold: int | None = None
     decode_threads: bool = True
+    decoder_scaling: bool = True
     commit_every_s: float = 60.0
 
     def settings_for(self, kind: VideoKind) -> VideoSettings:

@@ -123,6 +123,7 @@ class DatasetEpisode:
         """Decode the episode's frames of a video feature between its from/to timestamps."""
         import av
 
+        from tacdata.video.decode import set_threads
         from tacdata.video.scale import frame_to_array
 
         if f"videos/{name}/from_timestamp" not in self._row:
@@ -137,8 +138,7 @@ class DatasetEpisode:
         try:
             with av.open(str(path)) as container:
                 vs = container.streams.video[0]
-                if threads:
-                    vs.thread_type = "AUTO"
+                set_threads(vs.codec_context, threads)
                 tb = vs.time_base
                 if start > half:
                     container.seek(int(start / tb), stream=vs, backward=True, any_frame=False)

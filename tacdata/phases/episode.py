@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tacdata.errors import SourceError
+from tacdata.malloc import keep_freed_memory
 from tacdata.phases.activity import combine_views, view_activity
 from tacdata.phases.options import PhaseOptions
 from tacdata.phases.segment import Movement, Phase, segment
@@ -144,6 +145,7 @@ def analyse_episode(
     Raises:
         SourceError: A stream is missing or unreadable, or the control rate is unknown.
     """
+    keep_freed_memory()  # per-frame buffers reused, not re-faulted from the kernel
     episode = reader.episode_id
     if fps is None or task is None:
         meta = reader.metadata()

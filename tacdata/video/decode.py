@@ -12,7 +12,7 @@ import numpy as np
 from tacdata.errors import DecodeError
 from tacdata.video.scale import ScaleTo, frame_to_array
 
-__all__ = ["DecodedFrame", "VideoProbe", "count_frames", "iter_decoded", "probe"]
+__all__ = ["DecodedFrame", "VideoProbe", "count_frames", "iter_decoded", "probe", "set_threads"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,20 @@ def probe(path: Path, *, stream: str | None = None, episode: str | None = None) 
         ) from exc
 
 
+def set_threads(codec_context: av.CodecContext, threads: bool) -> None:
+    """Let a decoder use FFmpeg's frame threads, or keep it on exactly one thread.
+
+    ``threads=False`` means one thread, not FFmpeg's default: that default is slice threading
+    with one thread per core, whose per-row hand-offs (HEVC wavefronts) cost about a fifth
+    more CPU than decoding on one thread, and which oversubscribes the cores when episodes
+    already decode in parallel processes.
+    """
+    if threads:
+        codec_context.thread_type = "AUTO"
+    else:
+        codec_context.thread_count = 1
+
+
 def iter_decoded(
     path: Path,
     *,
@@ -86,8 +100,7 @@ def iter_decoded(
     try:
         with av.open(str(path)) as container:
             vs = container.streams.video[0]
-            if threads:
-                vs.thread_type = "AUTO"
+            set_threads(vs.codec_context, threads)
             tb = vs.time_base
             for frame in container.decode(vs):
                 pts_s = float(frame.pts * tb) if frame.pts is not None and tb else None

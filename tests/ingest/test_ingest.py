@@ -134,3 +134,27 @@ def test_rerun_skips_ingested_episodes(full_dataset: tuple[Path, IngestResult], 
     result = ingest([plug_session], schema=default_schema(), out=out, options=FULL)
     assert result.written == [] and len(result.skipped) == 3
     assert (out / "meta" / "info.json").read_bytes() == before
+
+
+def test_decoder_scaled_canvas_matches_opencv_resize(episode_copy: Path, tmp_path: Path) -> None:
+    """Canvas-only ingest scales views in FFmpeg; the tiles agree with OpenCV's resize."""
+    from tacdata.ingest import ingest
+
+    canvases = {}
+    for scaling in (True, False):
+        out = tmp_path / f"scaling {scaling}"
+        result = ingest([episode_copy], schema=default_schema(), out=out, workers=1, decoder_scaling=scaling)
+        assert result.ok
+        ds = _load(out)
+        canvases[scaling] = [
+            (ds[i]["observation.images.canvas"].numpy().transpose(1, 2, 0) * 255).round() for i in (0, 40)
+        ]
+    reader = FolderEpisode(episode_copy)
+    layout = load_layout(tmp_path / "scaling True")
+    for tile in layout.tiles:
+        source = next(iter(reader.iter_frames(tile.source))).image
+        want = fit_image(source, tile.w, tile.h, tile.fit).astype(float)
+        scaled, resized = (crop_tile(canvases[s][0], tile) for s in (True, False))
+        assert np.abs(scaled - want).mean() < 8.0, tile.name  # lossy AV1 at crf 30
+        assert np.abs(scaled - resized).mean() < 3.0, tile.name
+    assert np.abs(canvases[True][1] - canvases[False][1]).mean() < 3.0

@@ -341,3 +341,19 @@ def test_cli_bad_schema_exits_2(plug_session: Path, tmp_path: Path) -> None:
     )
     assert result.exit_code == 2
     assert "rig.yaml does not exist (use a path, or `flexiv_intac` for the shipped one)" in result.output
+
+
+def test_parallel_outcomes_equal_serial_ones_in_job_order(raw_session: Path) -> None:
+    """This process works beside the pool: outcomes still come back complete and in order."""
+    from tacdata.phases.plan import plan_sources
+    from tacdata.phases.run import iter_outcomes
+
+    jobs = plan_sources([raw_session]).jobs
+    assert len(jobs) == 5
+    serial = list(iter_outcomes(jobs, options=PhaseOptions(), workers=1))
+    for workers in (2, 3):
+        parallel = list(iter_outcomes(jobs, options=PhaseOptions(), workers=workers))
+        assert [o.episode for o in parallel] == [j.episode for j in jobs]
+        for a, b in zip(serial, parallel, strict=True):
+            np.testing.assert_array_equal(a.c_t, b.c_t)
+            np.testing.assert_array_equal(a.phase, b.phase)

@@ -17,6 +17,7 @@ import av
 import numpy as np
 
 from tacdata.errors import DecodeError
+from tacdata.video.decode import set_threads
 from tacdata.video.scale import ScaleTo, frame_to_array
 
 __all__ = ["CODECS", "Packet", "PacketDecoder", "codec_of", "is_keyframe"]
@@ -113,8 +114,7 @@ class PacketDecoder:
             self._ctx = av.CodecContext.create(codec, "r")
         except (av.error.FFmpegError, ValueError) as exc:
             raise self._error(f"no {codec} decoder in this PyAV build ({exc})", None) from exc
-        if threads:
-            self._ctx.thread_type = "AUTO"
+        set_threads(self._ctx, threads)
         self._next = 0
         self._sent = 0
 
