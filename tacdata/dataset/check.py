@@ -20,7 +20,8 @@ import numpy as np
 from tacdata.canvas import CanvasLayout
 from tacdata.dataset.meta import DatasetMeta, read_meta
 from tacdata.dataset.report import CheckReport
-from tacdata.errors import TacdataError
+from tacdata.errors import DatasetError, TacdataError
+from tacdata.video.segment import VideoSegment, video_segment
 
 __all__ = ["check_dataset"]
 
@@ -197,18 +198,18 @@ def _check_data(meta: DatasetMeta, report: CheckReport) -> dict[int, int]:
 
 def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], *, decode: bool) -> None:
     report.checked.append("videos")
-    video_path = meta.info.get("video_path") or ""
     fps = meta.fps or 1.0
     for key in meta.video_keys:
-        by_file: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        by_file: dict[str, list[tuple[dict[str, Any], VideoSegment]]] = defaultdict(list)
         for e in meta.episodes:
-            chunk, file = e.get(f"videos/{key}/chunk_index"), e.get(f"videos/{key}/file_index")
-            if chunk is None or file is None:
+            try:
+                segment = video_segment(meta.root, meta.info, e, key, fps=fps)
+            except DatasetError:
                 report.error(
                     "videos", "episode has no video file reference", episode=e["episode_index"], feature=key
                 )
                 continue
-            by_file[video_path.format(video_key=key, chunk_index=chunk, file_index=file)].append(e)
+            by_file[segment.path.relative_to(meta.root).as_posix()].append((e, segment))
         shape = tuple(meta.features[key].get("shape") or ())
         for rel, eps in sorted(by_file.items()):
             path = meta.root / rel
@@ -216,7 +217,7 @@ def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], 
                 report.error(
                     "videos",
                     f"video file missing; {len(eps)} episode(s) reference it "
-                    f"(episodes {eps[0]['episode_index']}..{eps[-1]['episode_index']})",
+                    f"(episodes {eps[0][0]['episode_index']}..{eps[-1][0]['episode_index']})",
                     feature=key,
                     file=rel,
                 )
@@ -233,16 +234,15 @@ def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], 
                     feature=key,
                     file=rel,
                 )
-            half = 0.5 / fps
-            for e in eps:
-                lo = float(e[f"videos/{key}/from_timestamp"])
-                hi = float(e[f"videos/{key}/to_timestamp"])
-                got = int(np.count_nonzero((times >= lo - half) & (times < hi - half)))
+            for e, segment in eps:
+                lo, hi = segment.window
+                got = int(np.count_nonzero((times >= lo) & (times < hi)))
                 want = int(e.get("length") or 0)
                 if got != want:
                     report.error(
                         "videos",
-                        f"{got} decoded frames in [{lo:.3f}, {hi:.3f}) s but {want} rows",
+                        f"{got} decoded frames in [{segment.start_s:.3f}, {segment.stop_s:.3f}) s but "
+                        f"{want} rows",
                         episode=e["episode_index"],
                         feature=key,
                         file=rel,

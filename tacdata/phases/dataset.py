@@ -16,11 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from tacdata.errors import DatasetError, DecodeError
+from tacdata.errors import DatasetError
 from tacdata.phases.plan import EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec, schema_from_dict
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
+from tacdata.video.decode import iter_segment
 from tacdata.video.scale import ScaleTo
+from tacdata.video.segment import VideoSegment, video_segment
 
 __all__ = ["DatasetEpisode", "is_dataset", "plan_dataset"]
 
@@ -80,7 +82,7 @@ class DatasetEpisode:
                 if f"videos/{key}/chunk_index" not in self._row:
                     continue
                 kind = StreamKind.TACTILE if "tactile" in key else StreamKind.CAMERA
-                out.append(StreamInfo(name=key, kind=kind, path=self._video_path(key), frames=self.length))
+                out.append(StreamInfo(name=key, kind=kind, path=self._segment(key).path, frames=self.length))
             elif feat.get("dtype") not in ("image", "string"):
                 out.append(
                     StreamInfo(name=key, kind=StreamKind.TABLE, path=self._data_path(), frames=self.length)
@@ -121,48 +123,10 @@ class DatasetEpisode:
 
     def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
         """Decode the episode's frames of a video feature between its from/to timestamps."""
-        import av
-
-        from tacdata.video.decode import set_threads
-        from tacdata.video.scale import frame_to_array
-
-        if f"videos/{name}/from_timestamp" not in self._row:
-            raise DatasetError(
-                f"no video feature {name!r} for this episode", episode=self.episode_id, stream=name
-            )
-        path = self._video_path(name)
-        start = float(self._row[f"videos/{name}/from_timestamp"])
-        stop = float(self._row[f"videos/{name}/to_timestamp"])
-        half = 0.5 / self.fps
-        index = 0
-        try:
-            with av.open(str(path)) as container:
-                vs = container.streams.video[0]
-                set_threads(vs.codec_context, threads)
-                tb = vs.time_base
-                if start > half:
-                    container.seek(int(start / tb), stream=vs, backward=True, any_frame=False)
-                for frame in container.decode(vs):
-                    t = float(frame.pts * tb) if frame.pts is not None else start + index / self.fps
-                    if t < start - half:
-                        continue
-                    if t >= stop - half:
-                        break
-                    yield Frame(
-                        index=index,
-                        time_ns=round((t - start) * 1e9),
-                        image=frame_to_array(frame, size=size),
-                        keyframe=bool(frame.key_frame),
-                    )
-                    index += 1
-        except (av.error.FFmpegError, IndexError, OSError) as exc:
-            raise DecodeError(
-                f"video decode failed after {index} frames ({exc}); the file is missing, corrupt or "
-                "truncated",
-                episode=self.episode_id,
-                stream=name,
-                file=path,
-            ) from exc
+        segment = self._segment(name)
+        for f in iter_segment(segment, episode=self.episode_id, threads=threads, size=size):
+            assert f.pts_s is not None  # iter_segment times every frame
+            yield Frame(index=f.index, time_ns=round(f.pts_s * 1e9), image=f.image, keyframe=f.keyframe)
 
     def source_files(self) -> list[Path]:
         return [self._data_path(), *(s.path for s in self.streams() if s.kind is not StreamKind.TABLE)]
@@ -173,13 +137,8 @@ class DatasetEpisode:
         )
         return self._root / rel
 
-    def _video_path(self, key: str) -> Path:
-        rel = self._info["video_path"].format(
-            video_key=key,
-            chunk_index=int(self._row[f"videos/{key}/chunk_index"]),
-            file_index=int(self._row[f"videos/{key}/file_index"]),
-        )
-        return self._root / rel
+    def _segment(self, key: str) -> VideoSegment:
+        return video_segment(self._root, self._info, self._row, key)
 
 
 def plan_dataset(path: Path, plan: Plan, *, schema: RigSchema | None = None) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 
 from tacdata.canvas import META_FILE, CanvasLayout, load_layout
 from tacdata.errors import DatasetError, TacdataError
+from tacdata.video.segment import video_segment
 
 __all__ = ["DatasetIndex", "EpisodeInfo", "VideoFeature"]
 
@@ -243,17 +244,7 @@ def _episodes(ds: Any, root: Path, videos: Mapping[str, VideoFeature]) -> dict[i
         start, end = int(row["dataset_from_index"]), int(row["dataset_to_index"])
         files: dict[str, tuple[Path, float]] = {}
         for key in videos:
-            try:
-                rel = ds.meta.video_path.format(
-                    video_key=key,
-                    chunk_index=int(row[f"videos/{key}/chunk_index"]),
-                    file_index=int(row[f"videos/{key}/file_index"]),
-                )
-                files[key] = (root / rel, float(row[f"videos/{key}/from_timestamp"]))
-            except (KeyError, TypeError) as exc:
-                raise DatasetError(
-                    f"episode {ep} has no video location for {key!r} ({exc!r}); run `tacdata check`",
-                    file=root / "meta" / "episodes",
-                ) from exc
+            where = video_segment(root, ds.meta.info, row, key)
+            files[key] = (where.path, where.start_s)
         infos[ep] = EpisodeInfo(ep, start, end - start, files)
     return infos

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,8 +12,17 @@ import numpy as np
 
 from tacdata.errors import DecodeError
 from tacdata.video.scale import ScaleTo, frame_to_array
+from tacdata.video.segment import VideoSegment
 
-__all__ = ["DecodedFrame", "VideoProbe", "count_frames", "iter_decoded", "probe", "set_threads"]
+__all__ = [
+    "DecodedFrame",
+    "VideoProbe",
+    "count_frames",
+    "iter_decoded",
+    "iter_segment",
+    "probe",
+    "set_threads",
+]
 
 
 @dataclass(frozen=True)
@@ -96,19 +106,76 @@ def iter_decoded(
         DecodeError: The file cannot be opened, or a packet fails to decode (corrupt or
             truncated data). The error names the frame index reached.
     """
+    return _decode(path, None, stream=stream, episode=episode, fmt=fmt, threads=threads, size=size)
+
+
+def iter_segment(
+    segment: VideoSegment,
+    *,
+    stream: str | None = None,
+    episode: str | None = None,
+    fmt: str = "rgb24",
+    threads: bool = True,
+    size: ScaleTo | None = None,
+) -> Iterator[DecodedFrame]:
+    """Yield the frames of one episode's segment of a shared video file, in presentation order.
+
+    Seeks to the keyframe before the segment (decoding from the file's start would cost the
+    earlier episodes' frames), drops the frames before :attr:`VideoSegment.window` and stops at
+    its end. ``index`` counts from the segment's first frame and ``pts_s`` is relative to
+    ``segment.start_s``; it is never ``None`` (a frame without pts is placed at ``index / fps``).
+    ``stream`` defaults to the segment's feature key. Otherwise as :func:`iter_decoded`.
+
+    Raises:
+        DecodeError: As :func:`iter_decoded`.
+    """
+    return _decode(
+        segment.path,
+        segment,
+        stream=segment.key if stream is None else stream,
+        episode=episode,
+        fmt=fmt,
+        threads=threads,
+        size=size,
+    )
+
+
+def _decode(
+    path: Path,
+    segment: VideoSegment | None,
+    *,
+    stream: str | None,
+    episode: str | None,
+    fmt: str,
+    threads: bool,
+    size: ScaleTo | None,
+) -> Iterator[DecodedFrame]:
+    """The one decode loop: the whole file, or only ``segment`` (times relative to its start)."""
     index = 0
     try:
         with av.open(str(path)) as container:
             vs = container.streams.video[0]
             set_threads(vs.codec_context, threads)
             tb = vs.time_base
+            start, lo, hi = 0.0, -math.inf, math.inf
+            if segment is not None:
+                start, (lo, hi) = segment.start_s, segment.window
+                if start > segment.half:
+                    container.seek(int(start / tb), stream=vs, backward=True, any_frame=False)
             for frame in container.decode(vs):
-                pts_s = float(frame.pts * tb) if frame.pts is not None and tb else None
+                t = float(frame.pts * tb) if frame.pts is not None and tb else None
+                if segment is not None:
+                    if t is None:
+                        t = start + index / segment.fps
+                    if t < lo:
+                        continue
+                    if t >= hi:
+                        break
                 yield DecodedFrame(
                     index=index,
                     image=frame_to_array(frame, fmt=fmt, size=size),
                     keyframe=bool(frame.key_frame),
-                    pts_s=pts_s,
+                    pts_s=None if t is None else t - start,
                 )
                 index += 1
     except GeneratorExit:
@@ -116,7 +183,7 @@ def iter_decoded(
         raise
     except (av.error.FFmpegError, IndexError, OSError) as exc:
         raise DecodeError(
-            f"video decode failed after {index} frames ({exc}); the file is corrupt or truncated",
+            f"video decode failed after {index} frames ({exc}); the file is missing, corrupt or truncated",
             episode=episode,
             stream=stream,
             file=path,

@@ -20,6 +20,7 @@ import rerun as rr
 from tacdata.canvas import META_FILE, CanvasLayout
 from tacdata.errors import DatasetError, TacdataError
 from tacdata.schema import RigSchema, schema_from_dict
+from tacdata.video.segment import video_segment
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
 from tacdata.view.plots import dataset_plots
@@ -185,18 +186,13 @@ class DatasetSource:
         specs = dataset_plots(self.schema) if self.schema is not None else []
         log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other")
         for key in self.video_keys():
-            path = self.root / self.info["video_path"].format(
-                video_key=key,
-                chunk_index=row[f"videos/{key}/chunk_index"],
-                file_index=row[f"videos/{key}/file_index"],
-            )
-            segment = Segment(start_s=float(row[f"videos/{key}/from_timestamp"]), frames=n)
+            where = video_segment(self.root, self.info, row, key, fps=self.fps)
             video = log_video(
                 rec,
                 self.video_entity(key),
-                path,
+                where.path,
                 clock,
-                segment=segment,
+                segment=Segment(start_s=where.start_s, frames=n),
                 prefer=prefer,
                 episode=log.episode,
                 stream=key,
