@@ -115,10 +115,9 @@ def run_jobs(
             got = _stage_job(job, schema, opts, lambda k: emit(ProgressEvent("frames", frames=k)))
             yield job, got if isinstance(got, StagedEpisode) else _as_error(got)
         return
-    import multiprocessing as mp
+    from tacdata.executor.local import worker_context
 
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["tacdata.ingest.episode"])
+    ctx = worker_context()
     q = ctx.Queue()
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(q,)

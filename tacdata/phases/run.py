@@ -7,11 +7,7 @@ pool with ``workers > 1``, or as a Ray task), and the results reduce into one su
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
-import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -63,55 +59,10 @@ def _analyse_star(args: tuple[EpisodeJob, PhaseOptions, bool]) -> Outcome:
 def iter_outcomes(
     jobs: Sequence[EpisodeJob], *, options: PhaseOptions, workers: int = 1, decode_threads: bool = False
 ) -> Iterator[Outcome]:
-    """Analyse jobs, ``workers`` at a time, and yield their outcomes in job order.
+    """Analyse jobs, ``workers`` at a time (this process and ``workers - 1`` others), in order."""
+    from tacdata.executor.local import LocalExecutor
 
-    With ``workers > 1`` this process is one of the workers: it analyses episodes itself
-    beside ``workers - 1`` pool processes, so the pool's start-up (each process imports the
-    analysis stack, about half a second) overlaps useful work instead of delaying all of it.
-    """
-    args = [(job, options, decode_threads) for job in jobs]
-    workers = min(workers, len(jobs))
-    if workers <= 1:
-        yield from map(_analyse_star, args)
-        return
-    # forkserver: workers fork from a clean server, never from a parent holding decoder or
-    # OpenCV thread locks (a plain fork can deadlock there)
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["tacdata.phases.run"])  # workers start with imports done
-    pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=context)
-    # Starting a process blocks until the forkserver has imported its preload, so the pool is
-    # started from a thread while this process analyses the first episode.
-    starting = threading.Thread(target=_start_pool, args=(pool, workers - 1), daemon=True)
-    starting.start()
-    in_flight: dict[Future[Outcome], int] = {}
-    done: dict[int, Outcome] = {0: _analyse_star(args[0])}
-    assigned, emitted = 1, 0
-    starting.join()
-    try:
-        while emitted < len(args):
-            # keep the pool busy but never queue more than it runs, so that jobs stay free for
-            # this process to take
-            while assigned < len(args) and len(in_flight) < workers - 1:
-                in_flight[pool.submit(_analyse_star, args[assigned])] = assigned
-                assigned += 1
-            for future in [f for f in in_flight if f.done()]:
-                done[in_flight.pop(future)] = future.result()
-            if emitted in done:
-                yield done.pop(emitted)
-                emitted += 1
-            elif assigned < len(args):
-                done[assigned] = _analyse_star(args[assigned])
-                assigned += 1
-            else:
-                wait(in_flight, return_when=FIRST_COMPLETED)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _start_pool(pool: ProcessPoolExecutor, processes: int) -> None:
-    """Make ``pool`` start its processes (it starts one per task submitted while none is idle)."""
-    for future in [pool.submit(os.getpid) for _ in range(processes)]:
-        future.result()
+    yield from LocalExecutor(workers).map(_analyse_star, [(job, options, decode_threads) for job in jobs])
 
 
 def run_phases(
