@@ -12,9 +12,11 @@ RGB cameras are small because phases never reads them), then, in the same run:
    remuxed without re-encoding), to show memory does not grow with episode length.
 
 Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
-4x / 1x ~ 1). It also times the same decode split over two warm processes: the most two
-workers can gain on the machine at that moment (on a shared, loaded machine it is well below 2).
-Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 8] [--keep DIR]``.
+4x / 1x ~ 1). It also times the same decode, one thread per process as the workers decode,
+split over two warm processes: about the most two workers can gain on the machine at that
+moment (on a shared, loaded machine it is well below 2). Sixteen episodes by default: with
+eight, the pool's fixed start-up (about half a second of imports) weighs on the ratio.
+Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 16] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -71,11 +73,21 @@ def decode_baseline(videos: list[Path]) -> tuple[float, int]:
 
 
 def _decode_one(path: Path) -> int:
-    return decode_baseline([path])[1]
+    """Decode one stream on one thread, as each ``run_phases`` worker does."""
+    import av
+
+    frames = 0
+    with av.open(str(path)) as container:
+        container.streams.video[0].codec_context.thread_count = 1
+        for frame in container.decode(video=0):
+            frame.to_ndarray(format="rgb24")
+            frames += 1
+    return frames
 
 
 def decode_parallel(videos: list[Path], pool: object) -> float:
-    """The machine's ceiling for 2 workers: the same decode split over a warm 2-process pool."""
+    """The machine's ceiling for 2 workers: the same decode (one thread per process) split over a
+    warm 2-process pool, against the PyAV-defaults baseline."""
     start = time.perf_counter()
     list(pool.map(_decode_one, videos))  # type: ignore[attr-defined]
     return time.perf_counter() - start
@@ -163,7 +175,7 @@ def peak_memory(episode: Path) -> tuple[int, float, float]:
 def main() -> int:
     """Run the benchmark and print its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--size", default="480x640", help="tactile sensor size HxW")
     parser.add_argument("--keep", type=Path, default=None, help="reuse/keep the recorded session here")
     parser.add_argument("--repeats", type=int, default=2, help="runs per measurement (best is kept)")
