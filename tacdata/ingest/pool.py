@@ -111,9 +111,7 @@ def run_jobs(
     """Stage jobs (in parallel when asked) and yield outcomes in source order."""
     workers = opts.workers if opts.workers is not None else (os.cpu_count() or 1)
     if workers <= 1 or len(jobs) <= 1 or not _picklable(jobs):
-        for job in jobs:
-            got = _stage_job(job, schema, opts, lambda k: emit(ProgressEvent("frames", frames=k)))
-            yield job, got if isinstance(got, StagedEpisode) else _as_error(got)
+        yield from _staged_in_thread(jobs, schema, opts, emit)
         return
     from tacdata.executor.local import worker_context
 
@@ -142,6 +140,58 @@ def run_jobs(
         pool.shutdown(wait=True, cancel_futures=True)
         _drain(q, emit)
         q.close()
+
+
+class _CancelledError(Exception):
+    """Raised inside a staging thread whose outcomes nobody will read any more."""
+
+
+def _staged_in_thread(
+    jobs: list[Job], schema: RigSchema, opts: IngestOptions, emit: Callable[[ProgressEvent], None]
+) -> Iterator[tuple[Job, StagedEpisode | TacdataError]]:
+    """Stage episodes in a background thread, in order, while the caller appends them.
+
+    Appending an episode to the dataset (LeRobot's writer: Python, holding the GIL) then
+    overlaps staging the next one (decoding and encoding: native threads, outside the GIL).
+    Progress reaches ``emit`` from the calling thread. When the caller stops early (an error
+    without ``--keep-going``), the episode being staged is abandoned within 30 frames.
+    """
+    import queue
+    import threading
+
+    events: queue.Queue[tuple[str, Any]] = queue.Queue()
+    cancel = threading.Event()
+
+    def frames(k: int) -> None:
+        if cancel.is_set():
+            raise _CancelledError
+        events.put(("frames", k))
+
+    def stage_all() -> None:
+        try:
+            for job in jobs:
+                if cancel.is_set():
+                    return
+                events.put(("staged", _stage_job(job, schema, opts, frames)))
+        finally:
+            events.put(("end", None))
+
+    thread = threading.Thread(target=stage_all, name="tacdata-stage", daemon=True)
+    thread.start()
+    try:
+        for job in jobs:
+            while True:
+                kind, value = events.get()
+                if kind == "frames":
+                    emit(ProgressEvent("frames", frames=int(value)))
+                    continue
+                if kind == "end":
+                    raise TacdataError("the staging thread stopped before every episode was staged")
+                yield job, value if isinstance(value, StagedEpisode) else _as_error(value)
+                break
+    finally:
+        cancel.set()
+        thread.join()
 
 
 def _drain(q: Any, emit: Callable[[ProgressEvent], None]) -> None:

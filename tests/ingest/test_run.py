@@ -79,3 +79,24 @@ def test_output_that_is_not_a_dataset_is_never_touched(plug_session: Path, tmp_p
 def test_missing_source_is_reported(tmp_path: Path) -> None:
     with pytest.raises(SourceError, match=r"does not exist"):
         ingest([tmp_path / "nowhere"], schema=default_schema(), out=tmp_path / "out")
+
+
+def test_stop_abandons_the_episode_staged_ahead(plug_session: Path, tmp_path: Path) -> None:
+    """With one worker the next episode stages while one is appended; an error stops both."""
+    import threading
+
+    eps = _episodes(plug_session)
+    src = tmp_path / "sources"
+    bad = src / "a bad"
+    shutil.copytree(eps[0], bad)
+    (bad / "observation.image.third_view" / "video.mp4").write_bytes(b"not a video")
+    for k, ep in enumerate(eps[1:]):
+        shutil.copytree(ep, src / f"b good {k}")
+    out = tmp_path / "out"
+    with pytest.raises(SourceError, match="a bad"):
+        ingest(sorted(src.iterdir()), schema=default_schema(), out=out, workers=1)
+    assert not any(t.name == "tacdata-stage" for t in threading.enumerate())
+    assert not out.exists() or _count(out) == 0
+    result = ingest(sorted(src.iterdir()), schema=default_schema(), out=out, workers=1, keep_going=True)
+    assert len(result.written) == 2 and [f["episode"] for f in result.failed] == ["a bad"]
+    assert _count(out) == 2
