@@ -12,10 +12,11 @@ RGB cameras are small because phases never reads them), then, in the same run:
    remuxed without re-encoding), to show memory does not grow with episode length.
 
 Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
-4x / 1x ~ 1). It also times the same decode, one thread per process as the workers decode,
-split over two warm processes: about the most two workers can gain on the machine at that
-moment (on a shared, loaded machine it is well below 2). Sixteen episodes by default: with
-eight, the pool's fixed start-up (about half a second of imports) weighs on the ratio.
+4x / 1x ~ 1). It also times the same decode on one thread, as the workers decode, in this
+process and split over two warm processes: their ratio is about the most two workers can gain
+on the machine at that moment (on a shared, loaded machine it is well below 2). Sixteen
+episodes by default: with eight, the pool's fixed start-up (about half a second of imports)
+weighs on the ratio.
 Usage: ``.venv/bin/python benchmarks/phases.py [--episodes 16] [--keep DIR]``.
 """
 
@@ -83,6 +84,14 @@ def _decode_one(path: Path) -> int:
             frame.to_ndarray(format="rgb24")
             frames += 1
     return frames
+
+
+def _timed_serial(videos: list[Path]) -> float:
+    """The one-thread decode of :func:`_decode_one`, every stream in this process."""
+    start = time.perf_counter()
+    for path in videos:
+        _decode_one(path)
+    return time.perf_counter() - start
 
 
 def decode_parallel(videos: list[Path], pool: object) -> float:
@@ -199,6 +208,7 @@ def main() -> int:
     for _ in range(args.repeats):
         for key, fn in (
             ("decode", lambda: decode_baseline(videos)[0]),
+            ("decode1t", lambda: _timed_serial(videos)),
             ("decode2", lambda: decode_parallel(videos, pool)),
             ("w1", lambda: analysis(root, work / "out1", 1, True)),
             ("w2", lambda: analysis(root, work / "out2", 2, True)),
@@ -219,8 +229,9 @@ def main() -> int:
         "tactile_size": args.size,
         "tactile_frames_decoded": frames,
         "decode_s": round(best["decode"], 3),
+        "decode_1_thread_s": round(best["decode1t"], 3),
         "decode_2_processes_s": round(best["decode2"], 3),
-        "decode_speedup_2_processes": round(best["decode"] / best["decode2"], 3),
+        "decode_speedup_2_processes": round(best["decode1t"] / best["decode2"], 3),
         "workers1_s": round(best["w1"], 3),
         "workers2_s": round(best["w2"], 3),
         "workers1_nofig_s": round(best["w1_nofig"], 3),
