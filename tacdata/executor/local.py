@@ -8,7 +8,7 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from multiprocessing.context import BaseContext
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from tacdata.executor.base import Executor
 
@@ -59,38 +59,95 @@ class LocalExecutor(Executor):
         if workers <= 1:
             yield from map(fn, items)
             return
-        processes = workers - 1
-        pool = ProcessPoolExecutor(max_workers=processes, mp_context=worker_context(self.preload))
-        # Starting a process blocks until the forkserver has imported its preload, so the pool
-        # is started from a thread while this process runs the first task.
-        starting = threading.Thread(target=_start, args=(pool, processes), daemon=True)
-        starting.start()
-        in_flight: dict[Future[R], int] = {}
-        done: dict[int, R] = {0: fn(items[0])}
-        assigned, yielded = 1, 0
-        starting.join()
+        pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=worker_context(self.preload))
+        tasks = _Tasks(len(items))
+        first = tasks.claim()  # this process starts at once; the pool needs half a second
+        feeder = threading.Thread(target=_feed, args=(pool, workers - 1, fn, items, tasks), daemon=True)
+        feeder.start()
         try:
-            while yielded < len(items):
-                # keep the pool busy, but never queue more than it runs: the rest stays free
-                # for this process to take
-                while assigned < len(items) and len(in_flight) < processes:
-                    in_flight[pool.submit(fn, items[assigned])] = assigned
-                    assigned += 1
-                for future in [f for f in in_flight if f.done()]:
-                    done[in_flight.pop(future)] = future.result()
-                if yielded in done:
-                    yield done.pop(yielded)
-                    yielded += 1
-                elif assigned < len(items):
-                    done[assigned] = fn(items[assigned])
-                    assigned += 1
-                else:
-                    wait(in_flight, return_when=FIRST_COMPLETED)
+            if first is not None:
+                tasks.put(first, fn(items[first]))
+            for k in range(len(items)):
+                while not tasks.has(k):
+                    index = tasks.claim()
+                    if index is None:
+                        tasks.wait_for(k)
+                    else:
+                        tasks.put(index, fn(items[index]))
+                yield tasks.pop(k)
         finally:
+            tasks.stop()
             pool.shutdown(wait=True, cancel_futures=True)
+            feeder.join()
 
 
-def _start(pool: ProcessPoolExecutor, processes: int) -> None:
-    """Make ``pool`` start its processes (it starts one per task submitted while none is idle)."""
-    for future in [pool.submit(os.getpid) for _ in range(processes)]:
-        future.result()
+class _Tasks:
+    """Which items are claimed, and the results not yet yielded; shared by caller and feeder."""
+
+    def __init__(self, n: int) -> None:
+        self._n = n
+        self._next = 0
+        self._stopped = False
+        self._results: dict[int, object] = {}
+        self._error: BaseException | None = None
+        self._changed = threading.Condition()
+
+    def claim(self) -> int | None:
+        """The next unclaimed item, or ``None`` when none is left (or the run stopped)."""
+        with self._changed:
+            if self._stopped or self._next >= self._n:
+                return None
+            self._next += 1
+            return self._next - 1
+
+    def put(self, index: int, result: object) -> None:
+        with self._changed:
+            self._results[index] = result
+            self._changed.notify_all()
+
+    def fail(self, error: BaseException) -> None:
+        with self._changed:
+            self._error = self._error or error
+            self._stopped = True
+            self._changed.notify_all()
+
+    def has(self, index: int) -> bool:
+        with self._changed:
+            self._raise()
+            return index in self._results
+
+    def wait_for(self, index: int) -> None:
+        with self._changed:
+            while index not in self._results and self._error is None:
+                self._changed.wait()
+            self._raise()
+
+    def pop(self, index: int) -> Any:
+        with self._changed:
+            return self._results.pop(index)
+
+    def stop(self) -> None:
+        with self._changed:
+            self._stopped = True
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+
+def _feed(
+    pool: ProcessPoolExecutor, processes: int, fn: Callable[[T], R], items: Sequence[T], tasks: _Tasks
+) -> None:
+    """Keep every pool process busy: the next item goes out the moment one finishes."""
+    running: dict[Future[R], int] = {}
+    try:
+        while True:
+            while len(running) < processes and (index := tasks.claim()) is not None:
+                running[pool.submit(fn, items[index])] = index
+            if not running:
+                return
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                tasks.put(running.pop(future), future.result())
+    except BaseException as exc:  # handed to the caller, which re-raises it
+        tasks.fail(exc)

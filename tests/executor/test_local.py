@@ -28,6 +28,21 @@ def test_local_executor_keeps_input_order(workers: int) -> None:
     assert (pids == {os.getpid()}) == (workers == 1)
 
 
+def _fail_on_three(x: int) -> int:
+    if x == 3:
+        raise ValueError(f"item {x} is bad")
+    return x
+
+
+def test_this_process_works_beside_the_pool_and_errors_propagate() -> None:
+    got = list(LocalExecutor(2).map(_square_pid, list(range(12))))
+    pids = {pid for _, pid in got}
+    assert os.getpid() in pids and len(pids) == 2  # the caller and one pool process
+    for workers in (2, 3):
+        with pytest.raises(ValueError, match="item 3 is bad"):
+            list(LocalExecutor(workers).map(_fail_on_three, list(range(8))))
+
+
 def test_closing_early_stops_the_map() -> None:
     it = LocalExecutor(2).map(_square_pid, list(range(50)))
     assert next(it)[0] == 0
