@@ -59,14 +59,19 @@ def tactile_videos(root: Path) -> list[Path]:
     return sorted(p for name in TACTILE for p in root.rglob(f"observation.image.{name}/video.mp4"))
 
 
-def decode_baseline(videos: list[Path]) -> tuple[float, int]:
-    """Plain PyAV: decode each stream to rgb24, nothing else (seconds, frames)."""
+def decode_baseline(videos: list[Path], *, one_thread: bool = False) -> tuple[float, int]:
+    """Plain PyAV: decode each stream to rgb24, nothing else (seconds, frames).
+
+    PyAV's default decoder threads, or ``one_thread`` as each ``run_phases`` worker decodes.
+    """
     import av
 
     start = time.perf_counter()
     frames = 0
     for path in videos:
         with av.open(str(path)) as container:
+            if one_thread:
+                container.streams.video[0].codec_context.thread_count = 1
             for frame in container.decode(video=0):
                 frame.to_ndarray(format="rgb24")
                 frames += 1
@@ -74,24 +79,7 @@ def decode_baseline(videos: list[Path]) -> tuple[float, int]:
 
 
 def _decode_one(path: Path) -> int:
-    """Decode one stream on one thread, as each ``run_phases`` worker does."""
-    import av
-
-    frames = 0
-    with av.open(str(path)) as container:
-        container.streams.video[0].codec_context.thread_count = 1
-        for frame in container.decode(video=0):
-            frame.to_ndarray(format="rgb24")
-            frames += 1
-    return frames
-
-
-def _timed_serial(videos: list[Path]) -> float:
-    """The one-thread decode of :func:`_decode_one`, every stream in this process."""
-    start = time.perf_counter()
-    for path in videos:
-        _decode_one(path)
-    return time.perf_counter() - start
+    return decode_baseline([path], one_thread=True)[1]
 
 
 def decode_parallel(videos: list[Path], pool: object) -> float:
@@ -208,7 +196,7 @@ def main() -> int:
     for _ in range(args.repeats):
         for key, fn in (
             ("decode", lambda: decode_baseline(videos)[0]),
-            ("decode1t", lambda: _timed_serial(videos)),
+            ("decode1t", lambda: decode_baseline(videos, one_thread=True)[0]),
             ("decode2", lambda: decode_parallel(videos, pool)),
             ("w1", lambda: analysis(root, work / "out1", 1, True)),
             ("w2", lambda: analysis(root, work / "out2", 2, True)),

@@ -253,12 +253,13 @@ def _frame_times(path: Path, *, decode: bool) -> tuple[np.ndarray, tuple[int, in
     import av
 
     from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
+    from tacdata.video.decode import set_threads
 
     ffmpeg_quiet()  # PyAV's Python log callback can deadlock threaded decoders
 
     with av.open(str(path)) as c:
         vs = c.streams.video[0]
-        vs.thread_type = "AUTO"
+        set_threads(vs.codec_context, True)
         tb = float(vs.time_base)
         size = (vs.codec_context.height, vs.codec_context.width)
         if decode:

@@ -18,8 +18,10 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 #: What tacdata's worker processes import before they fork: both per-episode stacks (a process
-#: has one forkserver, whichever command starts it first), then :mod:`tacdata.preload`.
-WORKER_PRELOAD = ("tacdata.ingest.episode", "tacdata.phases.run", "tacdata.preload")
+#: has one forkserver, whichever command starts it first).
+WORKER_PRELOAD = ("tacdata.ingest.episode", "tacdata.phases.run")
+#: Imported after every other preload: freezes what they imported (:mod:`tacdata.preload`).
+_FREEZE = "tacdata.preload"
 
 
 def worker_context(extra: Sequence[str] = ()) -> BaseContext:
@@ -30,8 +32,8 @@ def worker_context(extra: Sequence[str] = ()) -> BaseContext:
     effect when the process starts its forkserver, on its first pool.
     """
     context = multiprocessing.get_context("forkserver")
-    modules = [*WORKER_PRELOAD[:-1], *(m for m in extra if m not in WORKER_PRELOAD), WORKER_PRELOAD[-1]]
-    context.set_forkserver_preload(modules)
+    modules = [*WORKER_PRELOAD, *(m for m in extra if m not in WORKER_PRELOAD)]
+    context.set_forkserver_preload([*modules, _FREEZE])
     return context
 
 

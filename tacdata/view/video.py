@@ -19,6 +19,7 @@ import numpy as np
 import rerun as rr
 
 from tacdata.errors import DecodeError
+from tacdata.video.decode import set_threads
 from tacdata.view.scan import Segment, VideoScan, iter_annexb, remux_segment, scan_video
 from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP, SampleTimes
 
@@ -194,7 +195,7 @@ def _decoded_images(scan: VideoScan, *, episode: str | None, stream: str | None)
     try:
         with av.open(str(scan.path)) as container:
             vs = container.streams.video[0]
-            vs.thread_type = "AUTO"
+            set_threads(vs.codec_context, True)
             if scan.seek_pts > 0:
                 container.seek(scan.seek_pts, stream=vs, backward=True, any_frame=False)
             for frame in container.decode(vs):
