@@ -235,14 +235,9 @@ def _discover(sources: Sequence[Path], schema: RigSchema) -> list[EpisodeReader]
         sources = [Path(sources)]
     if not sources:
         raise SourceError("no sources given; pass one or more raw session folders or files")
-    options = None
-    if schema.source.layout.value != "folder":
-        from tacdata.sources.messages.options import schema_source_options
-
-        options = schema_source_options(schema)
     readers: list[EpisodeReader] = []
     for src in sources:
-        found = list(open_episodes(Path(src), options))
+        found = list(open_episodes(Path(src), schema=schema))
         if not found:
             raise SourceError(f"no episodes found under {src}", file=src)
         readers += found

@@ -137,7 +137,7 @@ def plan_sources(
 
     plan = Plan()
     raw_rig: PhaseRig | None = None
-    options: dict[str, Any] | None = None
+    rig_schema: RigSchema | None = None
     for src in sources:
         path = Path(src)
         if is_dataset(path):
@@ -146,11 +146,7 @@ def plan_sources(
         if raw_rig is None:
             rig_schema = resolve_schema(schema)
             raw_rig = PhaseRig.from_schema(rig_schema)
-            if rig_schema.source.layout.value != "folder":
-                from tacdata.sources.messages.options import schema_source_options
-
-                options = schema_source_options(rig_schema)
-        readers = sorted(open_episodes(path, options), key=lambda r: r.episode_id)
+        readers = sorted(open_episodes(path, schema=rig_schema), key=lambda r: r.episode_id)
         for reader in readers:
             try:
                 task = task_of(reader.metadata(), raw_rig.task, episode=reader.episode_id)

@@ -9,10 +9,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tacdata.errors import SourceError
 from tacdata.sources.base import EpisodeReader
+
+if TYPE_CHECKING:
+    from tacdata.schema.model import RigSchema
 
 __all__ = ["SourceKind", "open_episodes", "register_source", "source_kinds"]
 
@@ -45,13 +48,21 @@ def source_kinds() -> list[SourceKind]:
     return list(_REGISTRY)
 
 
-def open_episodes(path: Path, options: Mapping[str, Any] | None = None) -> Iterator[EpisodeReader]:
+def open_episodes(
+    path: Path, options: Mapping[str, Any] | None = None, *, schema: RigSchema | None = None
+) -> Iterator[EpisodeReader]:
     """Yield every episode under ``path`` from the first source kind that claims it.
 
-    ``options`` (a schema's ``source`` options, e.g. ``episode_marker``, ``time_source``) go to
-    kinds that take them (MCAP, bags); folder sources ignore them.
+    ``schema``: the rig schema whose reader options apply (``source.options``, the episode
+    marker, each stream's ``time_source``), so every caller places streams by the same rule.
+    ``options`` (explicit reader options, e.g. ``episode_marker``) override the schema's. Both
+    go to kinds that take them (MCAP, bags); folder sources ignore them.
     """
     path = Path(path)
+    if schema is not None:
+        from tacdata.sources.messages.options import schema_source_options
+
+        options = {**schema_source_options(schema), **(options or {})}
     if not path.exists():
         raise SourceError(f"source {path} does not exist; check the path", file=path)
     for kind in source_kinds():

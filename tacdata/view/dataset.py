@@ -219,7 +219,7 @@ class DatasetSource:
         from tacdata.view.phases import log_phases
 
         try:
-            reader = next(iter(open_episodes(Path(source_root))))
+            reader = next(iter(open_episodes(Path(source_root), schema=self.schema)))
         except (TacdataError, StopIteration) as exc:
             log.notes.append(f"phases: cannot open the raw source {source_root} ({exc})")
             return

@@ -111,9 +111,13 @@ def _episode_loggers(
         for index in wanted:
             yield ds.episode_id(index), _bind_dataset(ds, index, prefer, phases)
         return
+    from tacdata.schema import default_schema
     from tacdata.sources import open_episodes
 
-    readers = list(open_episodes(source))
+    # The schema's reader options (time sources, episode marker) place every stream exactly
+    # as ingest does.
+    schema = schema or default_schema()
+    readers = list(open_episodes(source, schema=schema))
     for index in wanted:
         if not 0 <= index < len(readers):
             raise SourceError(
