@@ -40,6 +40,7 @@ def _register_optional() -> None:
     import importlib
 
     commands = ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray", "pipeline")
+    commands += ("open",)  # `tacdata open FILE.rrd`: the native viewer with its ffmpeg
     for name in commands:
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")

@@ -95,7 +95,7 @@ def view(
         for note in log.notes:
             typer.echo(f"  {note}")
     if save is not None:
-        typer.echo(f"wrote {save}; open it with: rerun {save}")
+        typer.echo(f"wrote {save}; open it with: tacdata open {save}")
     elif serve:
         typer.echo(f"serving: web viewer http://localhost:{web_port}, gRPC port {grpc_port}; Ctrl-C to stop")
         try:

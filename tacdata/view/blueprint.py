@@ -1,11 +1,19 @@
-"""The default screen: cameras on top, tactile sensors beside them, plots below.
+"""The default screen: cameras and tactile sensors on top, the episode's trace below.
 
-Every plot links its time axis to the global one, so the phase strip at the bottom lines up
-with the gripper width, joints and tactile activity above it.
+The trace column pairs the gripper width with tactile activity ``c_t`` and the phase strip,
+the way the paper's trace figure does; joints, end effector and other values sit in tabs
+beside it, with the task and metadata documents.
+
+Plot time axes: rerun 0.26's ``TimeAxis(link="LinkToGlobal")`` opens every linked plot on a
+zero-width range when the blueprint arrives before the data (rerun issue #11168), so each
+plot keeps an independent axis and states its visible range instead: the whole episode by
+default, or a window around the time cursor (``plot_window``). Every plot then opens on the
+same span, so the phase strip lines up with the curves above it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import rerun.blueprint as rrb
@@ -21,43 +29,154 @@ from tacdata.view.episode import (
     VISUAL,
     EpisodeLog,
 )
+from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP
 
-__all__ = ["build_blueprint"]
+__all__ = ["TRACE_GROUPS", "build_blueprint", "plot_views"]
 
-_PLOT_TITLES = {
+#: Plot groups of the trace column, top to bottom, and their titles.
+TRACE_GROUPS = ("gripper", "tactile", "phase")
+_TITLES = {
     "gripper": "gripper width (mm)",
-    "joints": "joints (rad)",
+    "joints": "joints",
     "eef": "end effector",
     "tactile": "tactile activity c_t",
     "phase": "phase",
+    "other": "other",
 }
-_PLOT_SHARES = {"phase": 0.6}
+_TRACE_SHARES = {"gripper": 1.2, "tactile": 1.0, "phase": 0.8}
+#: Plot heights in pixels on a 1000-pixel-high window, to size the legend's band.
+_TRACE_PX = 560.0
+_SIDE_PX = 330.0
+#: One legend row in pixels (egui's default body font) and its frame.
+_LEGEND_ROW_PX = 19.0
+_LEGEND_PAD_PX = 12.0
 
 
-def build_blueprint(log: EpisodeLog, *, layout: CanvasLayout | None = None) -> rrb.Blueprint:
+def build_blueprint(
+    log: EpisodeLog, *, layout: CanvasLayout | None = None, plot_window: float | None = None
+) -> rrb.Blueprint:
     """The default blueprint for one logged episode.
 
     Args:
-        log: What was logged (entity paths of videos and series).
+        log: What was logged (entity paths of videos and series, their value ranges).
         layout: The canvas layout of a dataset; when the dataset stores no per-view videos,
             its tiles are shown as views cropped from the canvas.
+        plot_window: Seconds of plot shown around the time cursor; ``None`` shows the whole
+            episode.
     """
     top = _views_row(log, layout)
-    plots = _plots_column(log)
-    side = rrb.Vertical(
+    trace, side_plots = plot_views(log, plot_window=plot_window)
+    documents = rrb.Tabs(
         rrb.TextDocumentView(origin=EPISODE_TASK, name="task"),
-        rrb.Tabs(
-            rrb.TextDocumentView(origin=EPISODE_METADATA, name="metadata"),
-            rrb.TextLogView(origin=EPISODE_PHASE_LOG, name="phases"),
-        ),
-        row_shares=[1, 4],
+        rrb.TextDocumentView(origin=EPISODE_METADATA, name="metadata"),
+        rrb.TextLogView(origin=EPISODE_PHASE_LOG, name="phase log"),
+        name="episode",
     )
-    bottom = rrb.Horizontal(plots, side, column_shares=[4, 1]) if plots else side
+    side: rrb.Container = (
+        rrb.Vertical(rrb.Tabs(*side_plots, name="robot"), documents, row_shares=[3, 1])
+        if side_plots
+        else rrb.Vertical(documents)
+    )
+    if trace:
+        shares = [_TRACE_SHARES.get(_group(v), 1.0) for v in trace]
+        column = rrb.Vertical(*trace, row_shares=shares, name="trace")
+        bottom: rrb.Container = rrb.Horizontal(column, side, column_shares=[3, 2])
+    else:
+        bottom = side
     return rrb.Blueprint(
-        rrb.Vertical(top, bottom, row_shares=[1, 1]),
-        rrb.TimePanel(state="collapsed"),
+        rrb.Vertical(top, bottom, row_shares=[2, 3]),
+        rrb.TimePanel(state="collapsed", timeline=TIMESTAMP),
         collapse_panels=True,
     )
+
+
+def plot_views(
+    log: EpisodeLog, *, plot_window: float | None = None
+) -> tuple[list[rrb.TimeSeriesView], list[rrb.TimeSeriesView]]:
+    """``(trace column, side tabs)``: one view per trace group, one per other plotted entity."""
+    ranges = _time_ranges(log, plot_window)
+    trace = []
+    side = []
+    groups = log.plot_groups()
+    for group in groups:
+        if group in TRACE_GROUPS:
+            trace.append(_plot_view(log, f"{PLOTS}/{group}", _TITLES[group], ranges, _TRACE_PX * 0.33))
+            continue
+        for entity in log.series:
+            if entity.startswith(f"{PLOTS}/{group}/"):
+                name = f"{_TITLES.get(group, group)}: {entity.split('/', 2)[2]}"
+                side.append(_plot_view(log, entity, name, ranges, _SIDE_PX))
+    return trace, side
+
+
+def _group(view: rrb.TimeSeriesView) -> str:
+    return str(view.origin).strip("/").split("/")[1]
+
+
+def _plot_view(
+    log: EpisodeLog, origin: str, name: str, ranges: list[rrb.VisibleTimeRange], height_px: float
+) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(
+        origin=origin,
+        name=name,
+        axis_x=rrb.archetypes.TimeAxis(link="Independent"),
+        axis_y=_value_axis(log, origin, height_px),
+        plot_legend=rrb.PlotLegend(corner="RightTop", visible=True),
+        time_ranges=ranges,
+    )
+
+
+def _value_axis(log: EpisodeLog, origin: str, height_px: float) -> rrb.ScalarAxis | None:
+    """A y range with a free band at the top for the legend, so it covers no data."""
+    inside = [e for path, e in log.extents.items() if path == origin or path.startswith(origin + "/")]
+    finite = [e for e in inside if math.isfinite(e.lo) and math.isfinite(e.hi)]
+    if not finite:
+        return None
+    lo = min(e.lo for e in finite)
+    hi = max(e.hi for e in finite)
+    rows = sum(e.names for e in inside)
+    span = hi - lo if hi > lo else max(1.0, abs(hi))
+    lo, hi = lo - 0.06 * span, hi + 0.06 * span
+    band = min(0.6, (rows * _LEGEND_ROW_PX + _LEGEND_PAD_PX) / height_px)
+    hi += (hi - lo) * band / (1.0 - band)
+    return rrb.ScalarAxis(range=(lo, hi))
+
+
+def _time_ranges(log: EpisodeLog, plot_window: float | None) -> list[rrb.VisibleTimeRange]:
+    """The span every plot shows, on both timelines: the episode, or a window at the cursor."""
+    if plot_window is not None:
+        half = plot_window / 2.0
+        steps = max(1, round(half * log.fps))
+        return [
+            rrb.VisibleTimeRange(
+                TIMESTAMP,
+                start=rrb.TimeRangeBoundary.cursor_relative(seconds=-half),
+                end=rrb.TimeRangeBoundary.cursor_relative(seconds=half),
+            ),
+            rrb.VisibleTimeRange(
+                FRAME_INDEX,
+                start=rrb.TimeRangeBoundary.cursor_relative(seq=-steps),
+                end=rrb.TimeRangeBoundary.cursor_relative(seq=steps),
+            ),
+        ]
+    if log.clock is not None and len(log.clock) > 0:
+        first_step, last_step = int(log.clock.frame_index[0]), int(log.clock.frame_index[-1])
+        first_ns, last_ns = int(log.clock.time_ns[0]), int(log.clock.time_ns[-1])
+    else:
+        first_step, last_step = 0, max(0, log.frames - 1)
+        first_ns, last_ns = 0, round(last_step * 1e9 / log.fps)
+    return [
+        rrb.VisibleTimeRange(
+            TIMESTAMP,
+            start=rrb.TimeRangeBoundary.absolute(nanos=first_ns),
+            end=rrb.TimeRangeBoundary.absolute(nanos=last_ns),
+        ),
+        rrb.VisibleTimeRange(
+            FRAME_INDEX,
+            start=rrb.TimeRangeBoundary.absolute(seq=first_step),
+            end=rrb.TimeRangeBoundary.absolute(seq=last_step),
+        ),
+    ]
 
 
 def _views_row(log: EpisodeLog, layout: CanvasLayout | None) -> rrb.Container:
@@ -70,8 +189,8 @@ def _views_row(log: EpisodeLog, layout: CanvasLayout | None) -> rrb.Container:
     row: list[rrb.Container | rrb.View] = list(visual)
     if tactile:
         row.append(rrb.Vertical(*tactile, name="tactile"))
-    shares = [1.0] * len(visual) + ([0.5] if tactile else [])
-    views = rrb.Horizontal(*row, column_shares=shares, name="views") if row else None
+    shares: Sequence[float] = [1.0] * len(visual) + ([0.5] if tactile else [])
+    views = rrb.Horizontal(*row, column_shares=list(shares), name="views") if row else None
     if has_canvas:
         canvas = rrb.Spatial2DView(origin=CANVAS, name="canvas")
         return rrb.Tabs(views, canvas, name="video") if views is not None else rrb.Horizontal(canvas)
@@ -88,22 +207,4 @@ def _tile_view(layout: CanvasLayout, name: str) -> rrb.Spatial2DView:
         origin=CANVAS,
         name=t.name,
         visual_bounds=rrb.VisualBounds2D(x_range=(t.x, t.x + t.w), y_range=(t.y, t.y + t.h)),
-    )
-
-
-def _plots_column(log: EpisodeLog) -> rrb.Container | None:
-    groups = log.plot_groups()
-    if not groups:
-        return None
-    views = [_plot_view(g) for g in groups]
-    shares: Sequence[float] = [_PLOT_SHARES.get(g, 1.0) for g in groups]
-    return rrb.Vertical(*views, row_shares=list(shares), name="plots")
-
-
-def _plot_view(group: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        origin=f"{PLOTS}/{group}",
-        name=_PLOT_TITLES.get(group, group),
-        axis_x=rrb.archetypes.TimeAxis(link="LinkToGlobal"),
-        plot_legend=rrb.PlotLegend(visible=True),
     )

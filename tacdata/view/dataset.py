@@ -184,7 +184,7 @@ class DatasetSource:
         log.clock = clock
         sources = {k: (cols, clock) for k, cols in self.numeric_columns(data).items()}
         specs = dataset_plots(self.schema) if self.schema is not None else []
-        log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other")
+        log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other", extents=log.extents)
         for key in self.video_keys():
             where = video_segment(self.root, self.info, row, key, fps=self.fps)
             video = log_video(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tacdata.view.series import SeriesExtent
 from tacdata.view.timeline import SampleTimes
 from tacdata.view.video import VideoLog
 
@@ -42,6 +43,7 @@ class EpisodeLog:
         series: Entity paths of the time series logged, in logging order.
         notes: Things a person should know (frame count mismatches, missing streams).
         clock: Where each control step sits on the timelines (``None``: no numeric stream).
+        extents: Value range and legend size of each plotted entity (sizes the plot axes).
     """
 
     episode: str
@@ -52,6 +54,7 @@ class EpisodeLog:
     series: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     clock: SampleTimes | None = None
+    extents: dict[str, SeriesExtent] = field(default_factory=dict)
 
     def video_entities(self, root: str) -> list[str]:
         """Video entity paths under ``root`` (``visual``, ``tactile`` or ``canvas``)."""

@@ -172,7 +172,9 @@ class _Sink:
         if self.save is not None:
             self.save.parent.mkdir(parents=True, exist_ok=True)
         elif not self.serve:
-            rr.spawn(port=self.grpc_port, connect=False)
+            from tacdata.view.viewer import spawn_viewer
+
+            spawn_viewer(self.grpc_port)
             self._url = f"rerun+http://127.0.0.1:{self.grpc_port}/proxy"
         return self
 

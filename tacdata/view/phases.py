@@ -29,6 +29,8 @@ PHASE_COLORS: dict[str, tuple[int, int, int]] = {
     "post_contact": (251, 188, 5),
     "none": (158, 158, 158),
 }
+#: Light grey: ``c_t`` is the line a reader follows, on the viewer's dark plot background.
+C_T_COLOR = (235, 235, 235)
 C_T = f"{PLOTS}/tactile/c_t"
 C_T_DROPPED = f"{PLOTS}/tactile/keyframe_dropped"
 PHASE_STRIP = f"{PLOTS}/phase"
@@ -70,14 +72,16 @@ def log_analysis(rec: rr.RecordingStream, analysis: EpisodeAnalysis, log: Episod
     clock = log.clock.head(n) if log.clock is not None else SampleTimes.regular(n, log.fps)
     n = min(n, len(clock))
     valid = np.flatnonzero(np.isfinite(c_t[:n]))
-    log_series(rec, C_T, c_t[valid], _at(clock, valid), names=["c_t"], colors=[(30, 30, 30)])
+    log.extents[C_T] = log_series(rec, C_T, c_t[valid], _at(clock, valid), names=["c_t"], colors=[C_T_COLOR])
     dropped = np.flatnonzero(np.asarray(analysis.dropped)[:n])
     dropped = dropped[np.isfinite(c_t[dropped])]
-    log_points(
+    log.extents[C_T_DROPPED] = log_points(
         rec, C_T_DROPPED, c_t[dropped], _at(clock, dropped), name="keyframe (dropped)", color=(234, 67, 53)
     )
     labels = analysis.phase_labels()[:n]
-    log_strip(rec, PHASE_STRIP, labels, clock.head(n), colors=PHASE_COLORS, order=PHASE_ORDER)
+    log.extents.update(
+        log_strip(rec, PHASE_STRIP, labels, clock.head(n), colors=PHASE_COLORS, order=PHASE_ORDER)
+    )
     _log_ranges(rec, labels, clock, log.fps)
     log.series += [C_T, C_T_DROPPED, PHASE_STRIP]
     holds = ", ".join(f"{s}-{e}" for s, e in analysis.holds) or "none"

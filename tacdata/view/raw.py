@@ -55,7 +55,7 @@ def log_raw_episode(
     log = EpisodeLog(episode=reader.episode_id, frames=frames, fps=fps, instruction=_instruction(meta))
     if control_ns is not None:
         log.clock = SampleTimes(np.arange(frames, dtype=np.int64), control_ns.astype(np.int64) - t0)
-    log.series += _log_tables(rec, tables, control_ns, t0, fps, raw_plots(schema))
+    log.series += _log_tables(rec, tables, control_ns, t0, fps, raw_plots(schema), log)
     names = {spec.key: spec.name for spec in schema.streams.values()}
     rows = []
     for info in streams:
@@ -117,10 +117,11 @@ def _log_tables(
     control_ns: np.ndarray | None,
     t0: int,
     fps: float,
-    plots: tuple[PlotSpec, ...],
+    plots: list[PlotSpec],
+    log: EpisodeLog,
 ) -> list[str]:
     sources = {name: (t.columns, _table_times(t, control_ns, t0, fps)) for name, t in tables.items()}
-    return log_plots(rec, sources, plots, other_root=f"{PLOTS}/other")
+    return log_plots(rec, sources, plots, other_root=f"{PLOTS}/other", extents=log.extents)
 
 
 def _log_stream(

@@ -10,7 +10,31 @@ import rerun as rr
 
 from tacdata.view.timeline import SampleTimes
 
-__all__ = ["PlotSpec", "log_plots", "log_points", "log_series", "log_strip"]
+__all__ = ["PlotSpec", "SeriesExtent", "log_plots", "log_points", "log_series", "log_strip"]
+
+
+@dataclass(frozen=True)
+class SeriesExtent:
+    """Value range and legend size of one plotted entity (the blueprint sizes its y axis by it).
+
+    Attributes:
+        lo: Smallest finite value logged (``nan`` when none).
+        hi: Largest finite value logged (``nan`` when none).
+        names: Legend entries the entity adds.
+    """
+
+    lo: float
+    hi: float
+    names: int
+
+    @classmethod
+    def of(cls, values: np.ndarray, names: int) -> SeriesExtent:
+        """The extent of an array of values (NaNs ignored)."""
+        finite = np.asarray(values, dtype=np.float64)
+        finite = finite[np.isfinite(finite)]
+        if finite.size == 0:
+            return cls(float("nan"), float("nan"), names)
+        return cls(float(finite.min()), float(finite.max()), names)
 
 
 @dataclass(frozen=True)
@@ -43,8 +67,13 @@ def log_plots(
     specs: Sequence[PlotSpec],
     *,
     other_root: str,
+    extents: dict[str, SeriesExtent] | None = None,
 ) -> list[str]:
-    """Log every spec whose columns exist, then each source's leftover columns under ``other_root``."""
+    """Log every spec whose columns exist, then each source's leftover columns under ``other_root``.
+
+    ``extents`` (when given) receives each logged entity's :class:`SeriesExtent`.
+    """
+    extents = extents if extents is not None else {}
     logged: list[str] = []
     used: dict[str, set[str]] = {name: set() for name in sources}
     for spec in specs:
@@ -55,7 +84,9 @@ def log_plots(
             continue
         values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in spec.columns], axis=1)
         scale = np.asarray(spec.scale, dtype=np.float64)
-        log_series(rec, spec.entity, values * scale, times, names=spec.names or spec.columns)
+        extents[spec.entity] = log_series(
+            rec, spec.entity, values * scale, times, names=spec.names or spec.columns
+        )
         used[spec.source].update(spec.columns)
         logged.append(spec.entity)
     for name, (columns, times) in sources.items():
@@ -64,7 +95,7 @@ def log_plots(
             continue
         entity = f"{other_root}/{name.strip('/')}"
         values = np.stack([np.asarray(columns[c], dtype=np.float64) for c in rest], axis=1)
-        log_series(rec, entity, values, times, names=rest)
+        extents[entity] = log_series(rec, entity, values, times, names=rest)
         logged.append(entity)
     return logged
 
@@ -77,7 +108,7 @@ def log_series(
     *,
     names: Sequence[str],
     colors: Sequence[tuple[int, int, int]] | None = None,
-) -> None:
+) -> SeriesExtent:
     """Log an ``(N,)`` or ``(N, K)`` array as ``K`` named line series on one entity."""
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:
@@ -86,6 +117,7 @@ def log_series(
     style = rr.SeriesLines(names=list(names), colors=list(colors) if colors else None)
     rec.log(entity, style, static=True)
     rec.send_columns(entity, indexes=times.head(n).columns(), columns=rr.Scalars.columns(scalars=values[:n]))
+    return SeriesExtent.of(values[:n], len(names))
 
 
 def log_points(
@@ -98,14 +130,14 @@ def log_points(
     color: tuple[int, int, int],
     marker: str = "cross",
     size: float = 4.0,
-) -> None:
+) -> SeriesExtent:
     """Log an ``(N,)`` array as one series of markers (no connecting line)."""
     values = np.asarray(values, dtype=np.float64).reshape(-1)
     style = rr.SeriesPoints(names=name, colors=[color], markers=marker, marker_sizes=size)
     rec.log(entity, style, static=True)
-    if len(values) == 0:
-        return
-    rec.send_columns(entity, indexes=times.columns(), columns=rr.Scalars.columns(scalars=values))
+    if len(values) > 0:
+        rec.send_columns(entity, indexes=times.columns(), columns=rr.Scalars.columns(scalars=values))
+    return SeriesExtent.of(values, 1)
 
 
 def log_strip(
@@ -116,13 +148,15 @@ def log_strip(
     *,
     colors: dict[str, tuple[int, int, int]],
     order: Sequence[str],
-) -> None:
+) -> dict[str, SeriesExtent]:
     """Log a categorical state per sample as a coloured strip: one marker series per label.
 
     Each label gets its own entity ``root/<label>`` (so it has its own colour and legend
-    entry), drawn as square markers at a level given by its place in ``order``.
+    entry), drawn as square markers at a level given by its place in ``order``. Every
+    label's extent spans all levels, so the strip keeps its rows whichever labels occur.
     """
     labels_arr = np.asarray(labels)
+    extents: dict[str, SeriesExtent] = {}
     for level, label in enumerate(order):
         at = np.flatnonzero(labels_arr == label)
         if len(at) == 0:
@@ -132,3 +166,5 @@ def log_strip(
         log_points(
             rec, f"{root}/{label}", value, sub, name=label, color=colors[label], marker="square", size=3.0
         )
+        extents[f"{root}/{label}"] = SeriesExtent(0.0, float(len(order) - 1), 1)
+    return extents
