@@ -205,7 +205,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
                 else "none (log time)"
             )
         if kind is MessageKind.IMAGE:
-            h, w = raw_to_rgb(msg).shape[:2]
+            h, w = raw_to_rgb(msg, depth_max=65535).shape[:2]  # only the size is reported
             topic.detail = f"{w}x{h} {get(msg, 'encoding', '')}"
         elif kind is MessageKind.COMPRESSED_IMAGE:
             h, w = compressed_to_rgb(msg).shape[:2]

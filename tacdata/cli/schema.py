@@ -1,4 +1,4 @@
-"""``tacdata schema``: validate rig schemas, export the JSON Schema, print the shipped one."""
+"""``tacdata schema``: validate rig schemas, export the JSON Schema, list and print the shipped ones."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from tacdata.cli.common import EXIT_FAILED, fail
 from tacdata.errors import TacdataError
 
 schema_app = typer.Typer(
-    help="Rig schemas: check, export the JSON Schema, show the shipped one.", no_args_is_help=True
+    help="Rig schemas: check, export the JSON Schema, list and show the shipped ones.", no_args_is_help=True
 )
 
 
@@ -29,11 +29,12 @@ def check(files: Annotated[list[Path], typer.Argument(help="Rig schema YAML file
             typer.secho(f"{path}: {exc.message}", err=True, fg=typer.colors.RED)
             bad += 1
             continue
-        layout = s.canvas_layout
-        typer.echo(
-            f"{path}: ok ({s.name}, {len(s.streams)} streams, {len(s.features)} features, "
-            f"canvas {layout.height}x{layout.width} with {len(layout.tiles)} tiles)"
-        )
+        if s.has_canvas:
+            layout = s.canvas_layout
+            canvas = f"canvas {layout.height}x{layout.width} with {len(layout.tiles)} tiles"
+        else:
+            canvas = f"no canvas, {len(s.views)} view features"
+        typer.echo(f"{path}: ok ({s.name}, {len(s.streams)} streams, {len(s.features)} features, {canvas})")
     if bad:
         raise typer.Exit(EXIT_FAILED)
 
@@ -53,17 +54,31 @@ def export(
         typer.echo(f"wrote {out}")
 
 
+@schema_app.command("list")
+def list_schemas() -> None:
+    """List the shipped schemas; each works by name with `--schema NAME`."""
+    from tacdata.schema.catalogue import shipped_schemas
+
+    shipped = shipped_schemas()
+    width = max(len(s.name) for s in shipped)
+    for s in shipped:
+        typer.echo(f"{s.name:<{width}}  {s.description}")
+
+
 @schema_app.command("show")
-def show(name: Annotated[str, typer.Argument(help="Shipped schema name.")] = "flexiv_intac") -> None:
+def show(
+    name: Annotated[str, typer.Argument(help="Shipped schema name (see `tacdata schema list`).")] = (
+        "flexiv_intac"
+    ),
+) -> None:
     """Print a shipped schema's YAML (start your own rig from it)."""
-    from importlib import resources
+    from tacdata.schema.catalogue import shipped_schema
 
-    from tacdata.errors import SchemaError
-
-    path = resources.files("tacdata").joinpath("data", f"{name}.yaml")
-    if not path.is_file():
-        fail(SchemaError(f"no shipped schema named {name!r} (shipped: flexiv_intac)"))
-    typer.echo(path.read_text(encoding="utf-8"), nl=False)
+    try:
+        text = shipped_schema(name)
+    except TacdataError as exc:
+        fail(exc)
+    typer.echo(text, nl=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -297,6 +297,10 @@ def _check_canvas(meta: DatasetMeta, report: CheckReport) -> None:
     if tac is None:
         report.warn("canvas", "no meta/tacdata.json: not written by tacdata, so no canvas layout to check")
         return
+    if "canvas" in tac and tac["canvas"] is None:  # a rig without a canvas (schema has none)
+        videos = sorted(tac.get("video_features") or {})
+        report.summary["canvas"] = f"none ({len(videos)} view features)" if videos else "none (numeric only)"
+        return
     try:
         layout = CanvasLayout.from_dict(tac["canvas"])
     except (KeyError, TypeError, TacdataError) as exc:

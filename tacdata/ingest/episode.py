@@ -32,6 +32,7 @@ from tacdata.ingest.stats import VideoSampler
 from tacdata.malloc import keep_freed_memory
 from tacdata.schema import RigSchema, ViewSpec
 from tacdata.sources.base import EpisodeReader, StreamInfo
+from tacdata.sources.presence import require_streams
 from tacdata.video.decode import count_frames
 from tacdata.video.encode import VideoEncoder
 from tacdata.video.scale import ScaleTo
@@ -105,11 +106,14 @@ class StagedEpisode:
 
 
 def plan_video_features(schema: RigSchema, options: IngestOptions) -> list[VideoFeature]:
-    """The dataset's video features: the canvas, then each view when ``view_features`` is on."""
-    features = [
-        VideoFeature(schema.canvas_feature, VideoKind.CANVAS, "canvas", options.canvas_video),
-    ]
-    if options.view_features:
+    """The dataset's video features: the canvas, then each view when ``view_features`` is on.
+
+    A schema without a canvas stores every view as its own feature (``view_features`` implied).
+    """
+    features = []
+    if schema.has_canvas:
+        features.append(VideoFeature(schema.canvas_feature, VideoKind.CANVAS, "canvas", options.canvas_video))
+    if options.view_features or not schema.has_canvas:
         for view in [*schema.visual_views, *schema.tactile_views]:
             kind = VideoKind.TACTILE if view.kind.value == "tactile" else VideoKind.VISUAL
             mode = options.tactile_mode if kind is VideoKind.TACTILE else TactileMode.ENCODE
@@ -175,6 +179,7 @@ def _stage(
 ) -> StagedEpisode:
     episode = reader.episode_id
     folder.mkdir(parents=True, exist_ok=True)
+    require_streams(reader, schema)  # a recording of another rig: say what it lacks, first
     task = resolve_task(reader.metadata(), schema, episode=episode)
     numeric = read_numeric(reader, schema)
     n = numeric.clock.n
@@ -310,8 +315,8 @@ def _encode_all(
 
     Returns seconds spent per stage (``decode wait``, ``compose``, ``encode <feature>``).
     """
-    layout = schema.canvas_layout
-    canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8)
+    layout = schema.canvas_layout if schema.has_canvas else None
+    canvas_buf = np.zeros((layout.height, layout.width, 3), dtype=np.uint8) if layout is not None else None
     encoders: dict[str, VideoEncoder] = {}
     timings: dict[str, float] = {"decode wait": 0.0, "compose": 0.0}
     timings.update({f"encode {f.key}": 0.0 for f in features if f.key not in copy})
@@ -328,7 +333,7 @@ def _encode_all(
             }
             timings["decode wait"] += clock() - t0
             for f in features:
-                if f.kind is VideoKind.CANVAS:
+                if f.kind is VideoKind.CANVAS and layout is not None:
                     t0 = clock()
                     image = compose(layout, images, out=canvas_buf)
                     timings["compose"] += clock() - t0
@@ -383,6 +388,8 @@ def _decode_sizes(
     """
     full = {f.source for f in features if f.kind is not VideoKind.CANVAS}
     sizes: dict[str, ScaleTo] = {}
+    if not schema.has_canvas:
+        return sizes
     for v in views:
         tile = next((t for t in schema.canvas_layout.tiles if t.source == v.stream), None)
         if tile is not None and v.name not in full:

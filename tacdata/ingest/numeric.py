@@ -10,7 +10,7 @@ import numpy as np
 from tacdata.align import check_monotonic, fixed_grid, match_rows
 from tacdata.errors import AlignmentError, SourceError
 from tacdata.schema import RigSchema, StreamSpec
-from tacdata.sources.base import EpisodeReader, Table
+from tacdata.sources.base import EpisodeReader, StreamKind, Table
 
 __all__ = ["Clock", "NumericEpisode", "read_numeric"]
 
@@ -46,8 +46,10 @@ def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
     needed = {c.stream for f in schema.features.values() for c in f.columns}
     if schema.clock.stream is not None:
         needed.add(schema.clock.stream)
+    if schema.clock_kind not in (None, StreamKind.TABLE):
+        needed.discard(schema.clock.stream or "")
     tables = {name: _read_table(reader, schema.stream(name)) for name in sorted(needed)}
-    clock = _clock(schema, tables, episode)
+    clock = _clock(schema, tables, episode, reader)
     rows: dict[str, np.ndarray] = {}
     reports: dict[str, dict[str, Any]] = {}
     for name, table in tables.items():
@@ -68,7 +70,7 @@ def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
                     file=table.path,
                 )
             cols.append(table.columns[c.column][rows[c.stream]] * c.scale + c.offset)
-        features[key] = np.stack(cols, axis=1).astype(spec.dtype)
+        features[key] = _as_stored(np.stack(cols, axis=1).astype(spec.dtype))
     for key, spec in schema.features.items():
         if spec.shift is None:
             continue
@@ -78,10 +80,18 @@ def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
     return NumericEpisode(clock=clock, features=features, reports=reports)
 
 
-def _clock(schema: RigSchema, tables: dict[str, Table], episode: str) -> Clock:
+def _as_stored(values: np.ndarray) -> np.ndarray:
+    """``(T, D)`` values as LeRobot stores them: a one-value feature (shape ``(1,)``) is a
+    scalar column, so its rows are ``(T,)`` (a ``(T, 1)`` array fails in its writer)."""
+    return values[:, 0] if values.shape[1] == 1 else values
+
+
+def _clock(schema: RigSchema, tables: dict[str, Table], episode: str, reader: EpisodeReader) -> Clock:
     period_ns = 1e9 / schema.fps
     tol_s = schema.alignment.tolerance_s
     tol = round(tol_s * 1e9) if tol_s is not None else round(period_ns / 2)
+    if schema.clock.stream is not None and schema.clock_kind is not StreamKind.TABLE:
+        return _camera_clock(schema.stream(schema.clock.stream), reader, tol, episode)
     if schema.clock.stream is not None:
         table = tables[schema.clock.stream]
         n = len(table)
@@ -91,16 +101,46 @@ def _clock(schema: RigSchema, tables: dict[str, Table], episode: str) -> Clock:
             check_monotonic(table.time_ns, stream=table.name, episode=episode)
         return Clock(n=n, times_ns=table.time_ns, tolerance_ns=tol, stream=table.name)
     rate = float(schema.clock.rate or schema.fps)
-    timed = [t.time_ns for t in tables.values() if t.time_ns is not None and len(t.time_ns)]
-    if not timed:
+    # the grid spans the time every stream covers: tables and the views' frames alike
+    spans = {t.name: t.time_ns for t in tables.values() if t.time_ns is not None and len(t.time_ns)}
+    for view in schema.views.values():
+        times = reader.frame_times_ns(view.key)
+        if times is not None and len(times):
+            spans[view.key] = times
+    if not spans:
         n = min((len(t) for t in tables.values()), default=0)
         return Clock(n=n, times_ns=None, tolerance_ns=tol, stream=f"grid@{rate:g}Hz")
-    start = max(int(t[0]) for t in timed)
-    end = min(int(t[-1]) for t in timed)
+    start = max(int(t[0]) for t in spans.values())
+    end = min(int(t[-1]) for t in spans.values())
     if end < start:
-        raise AlignmentError("the tables' time ranges do not overlap", episode=episode)
+        t0 = min(int(t[0]) for t in spans.values())
+        ranges = ", ".join(
+            f"{name} {(int(t[0]) - t0) / 1e9:.3f}-{(int(t[-1]) - t0) / 1e9:.3f} s"
+            for name, t in spans.items()
+        )
+        raise AlignmentError(
+            f"the streams' time ranges do not overlap ({ranges}), so a {rate:g} Hz clock has no "
+            "common span; use one stream as the clock (clock.stream) or record the streams together",
+            episode=episode,
+        )
     grid = fixed_grid(start, end, rate)
     return Clock(n=len(grid), times_ns=grid, tolerance_ns=tol, stream=f"grid@{rate:g}Hz", grid=True)
+
+
+def _camera_clock(stream: StreamSpec, reader: EpisodeReader, tol: int, episode: str) -> Clock:
+    """Ticks at the frames of a camera stream (a camera-only rig's clock)."""
+    times = reader.frame_times_ns(stream.key)
+    if times is None:
+        info = next((s for s in reader.streams() if s.name == stream.key), None)
+        n = info.frames if info is not None and info.frames is not None else 0
+    else:
+        n = len(times)
+        check_monotonic(times, stream=stream.key, episode=episode)
+    if n == 0:
+        raise SourceError(
+            "the clock stream has no frames (zero-length episode)", episode=episode, stream=stream.key
+        )
+    return Clock(n=n, times_ns=times, tolerance_ns=tol, stream=stream.key)
 
 
 def _rows_for_clock(

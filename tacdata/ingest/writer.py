@@ -81,8 +81,8 @@ class DatasetWriter:
     def _new_meta(self) -> dict[str, Any]:
         return {
             "tacdata_version": tacdata.__version__,
-            "canvas": self.schema.canvas_layout.to_dict(),
-            "canvas_key": self.schema.canvas_feature,
+            "canvas": self.schema.canvas_layout.to_dict() if self.schema.has_canvas else None,
+            "canvas_key": self.schema.canvas_feature if self.schema.has_canvas else None,
             "video_features": {v.key: v.describe() for v in self.videos},
             "schema": self.schema.to_dict(),
             "episodes": [],

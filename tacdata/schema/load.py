@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +9,7 @@ import yaml
 
 from tacdata.canvas import Fit, TileKind
 from tacdata.errors import SchemaError
+from tacdata.schema.catalogue import shipped_schema, shipped_schemas, shipped_text
 from tacdata.schema.model import (
     AlignmentSpec,
     CanvasSpec,
@@ -38,26 +38,26 @@ _METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 def default_schema() -> RigSchema:
     """The shipped Flexiv Rizon 4 + two InTac S1 schema (works from an installed wheel)."""
-    text = resources.files("tacdata").joinpath("data", DEFAULT_SCHEMA).read_text(encoding="utf-8")
-    return _from_text(text, file=Path(DEFAULT_SCHEMA))
+    return _from_text(shipped_schema(DEFAULT_SCHEMA), file=Path(DEFAULT_SCHEMA))
 
 
 def load_schema(path: Path | str) -> RigSchema:
-    """Read and validate a rig schema YAML file; ``flexiv_intac`` names the shipped one.
+    """Read and validate a rig schema YAML file, or a shipped schema by name (``tacdata schema list``).
 
     Raises:
         SchemaError: The file is missing, not YAML, or invalid (the message names the key).
     """
     path = Path(path)
-    if not path.exists() and path.suffix == "" and str(path) == path.name:
-        shipped = resources.files("tacdata").joinpath("data", f"{path.name}.yaml")
-        if shipped.is_file():
-            return _from_text(shipped.read_text(encoding="utf-8"), file=Path(f"{path.name}.yaml"))
+    if not path.exists() and str(path) == path.name and path.suffix in ("", ".yaml"):
+        text = shipped_text(path.name)
+        if text is not None:
+            return _from_text(text, file=Path(f"{path.name.removesuffix('.yaml')}.yaml"))
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
+        names = ", ".join(s.name for s in shipped_schemas())
         raise SchemaError(
-            f"schema file {path} does not exist (use a path, or `flexiv_intac` for the shipped one)",
+            f"schema file {path} does not exist (use a path, or a shipped schema's name: {names})",
             file=path,
         ) from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -70,6 +70,8 @@ def _from_text(text: str, *, file: Path) -> RigSchema:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise SchemaError(f"not valid YAML ({exc})", file=file) from exc
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits (Python's str limit)
+        raise SchemaError(f"a value cannot be read ({exc})", file=file) from exc
     return schema_from_dict(data, file=file)
 
 
@@ -85,6 +87,7 @@ def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
             time_source=TimeSource(s["time_source"]) if s["time_source"] is not None else None,
             optional=s["optional"],
             units={k: str(v) for k, v in s["units"].items()},
+            depth_max=s["depth_max"],
         )
         for name, s in doc["streams"].items()
     }
@@ -97,6 +100,10 @@ def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
                 file=file,
             )
     views = {name: _view(name, v, streams, file) for name, v in doc["views"].items()}
+    if not features and not views:
+        raise SchemaError(
+            "features, views: expected numeric features, camera views or both, found neither", file=file
+        )
     canvas = _canvas(doc["canvas"], views, features, file)
     schema = RigSchema(
         name=doc["name"],
@@ -119,14 +126,15 @@ def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
             index_fallback=doc["alignment"]["index_fallback"],
         ),
         gripper_spec=_gripper(doc["gripper"], streams, file),
-        description=doc["description"],
+        description=doc["description"] or "",
         document=doc,
         path=file,
     )
-    try:
-        schema.canvas_layout  # noqa: B018 - builds and validates the layout
-    except SchemaError as exc:
-        raise SchemaError(f"canvas: {exc.message}", file=file) from exc
+    if schema.has_canvas:
+        try:
+            schema.canvas_layout  # noqa: B018 - builds and validates the layout
+        except SchemaError as exc:
+            raise SchemaError(f"canvas: {exc.message}", file=file) from exc
     return schema
 
 
@@ -194,8 +202,10 @@ def _view(name: str, v: dict[str, Any], streams: dict[str, StreamSpec], file: Pa
 
 
 def _canvas(
-    c: dict[str, Any], views: dict[str, ViewSpec], features: dict[str, FeatureSpec], file: Path | None
+    c: dict[str, Any] | None, views: dict[str, ViewSpec], features: dict[str, FeatureSpec], file: Path | None
 ) -> CanvasSpec:
+    if c is None:  # no canvas: every view is stored as its own video feature
+        return CanvasSpec()
     for part, kind in (("visual", TileKind.VISUAL), ("tactile", TileKind.TACTILE)):
         for i, name in enumerate(c[part]):
             if name not in views or views[name].kind is not kind:
@@ -233,8 +243,10 @@ def _clock(c: dict[str, Any], streams: dict[str, StreamSpec], file: Path | None)
             f"{'both' if c['stream'] is not None else 'neither'}",
             file=file,
         )
-    if c["stream"] is not None:
-        _table(c["stream"], "clock.stream", streams, file)
+    if c["stream"] is not None and c["stream"] not in streams:
+        raise SchemaError(
+            f"clock.stream: expected a stream ({', '.join(streams)}), found {c['stream']!r}", file=file
+        )
     return ClockSpec(stream=c["stream"], rate=c["rate"])
 
 

@@ -71,6 +71,8 @@ class StreamSpec:
     time_source: TimeSource | None = None
     optional: bool = False
     units: dict[str, str] = field(default_factory=dict)
+    #: 16-bit depth: the raw value stored as white (``None``: 8-bit images only).
+    depth_max: int | None = None
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,7 @@ class ViewSpec:
 
 @dataclass(frozen=True)
 class CanvasSpec:
-    """Which views go on the canvas and the tile sizes."""
+    """Which views go on the canvas and the tile sizes; no views: the dataset has no canvas."""
 
     feature: str = "observation.images.canvas"
     view_size: int = 256
@@ -162,7 +164,7 @@ class TaskSpec:
 
 @dataclass(frozen=True)
 class ClockSpec:
-    """The control clock: rows of a numeric stream, or a fixed-rate grid."""
+    """The control clock: rows of a table or frames of a camera stream, or a fixed-rate grid."""
 
     stream: str | None = None
     rate: float | None = None
@@ -253,13 +255,32 @@ class RigSchema:
         return [self.views[n].key for n in self.canvas.tactile]
 
     @property
+    def has_canvas(self) -> bool:
+        """Whether the dataset gets a visuo-tactile canvas feature (the schema has a ``canvas``)."""
+        return bool(self.canvas.visual or self.canvas.tactile)
+
+    @property
     def canvas_feature(self) -> str:
         """The canvas video feature key."""
         return self.canvas.feature
 
+    @property
+    def clock_kind(self) -> StreamKind | None:
+        """Kind of the clock stream (table or camera/tactile), ``None`` for a fixed-rate clock."""
+        return self.streams[self.clock.stream].kind if self.clock.stream is not None else None
+
     @cached_property
     def canvas_layout(self) -> CanvasLayout:
-        """The canvas layout; tile names are view names, tile sources their schema streams."""
+        """The canvas layout; tile names are view names, tile sources their schema streams.
+
+        Raises:
+            SchemaError: The schema has no canvas (check :attr:`has_canvas` first).
+        """
+        if not self.has_canvas:
+            raise SchemaError(
+                f"schema {self.name!r} has no canvas (its views are stored as their own features)",
+                file=self.path,
+            )
         views = [self.views[n] for n in (*self.canvas.visual, *self.canvas.tactile)]
         layout = CanvasLayout.tiled(
             [v.stream for v in views if v.kind is TileKind.VISUAL],

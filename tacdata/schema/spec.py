@@ -8,6 +8,8 @@ against a section and fills defaults, naming the exact key path of anything wron
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +17,7 @@ from typing import Any
 
 from tacdata.errors import SchemaError
 
-__all__ = ["RIG", "Field", "check", "json_schema"]
+__all__ = ["NAME_CHARS", "RIG", "Field", "check", "json_schema"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +35,11 @@ class Field:
         item: Element field of a ``map`` or ``list``.
         shorthand: For an ``obj`` element: a bare string stands for ``{shorthand: string}``.
         minimum: Smallest allowed number.
+        maximum: Largest allowed number (every number must also be finite).
         nullable: ``null`` is allowed (and is the default when not required).
+        empty: A ``map`` may be empty (``{}``).
+        names: The keys of a ``map`` (or a ``str`` value) become LeRobot feature keys or
+            file names, so they are limited to :data:`NAME_CHARS`.
         doc: What the key means (goes into the JSON Schema description).
     """
 
@@ -45,8 +51,19 @@ class Field:
     item: Field | None = None
     shorthand: str | None = None
     minimum: float | None = None
+    maximum: float | None = None
     nullable: bool = False
+    empty: bool = False
+    names: bool = False
     doc: str = ""
+
+
+#: Characters allowed in stream, feature and view names: LeRobot turns feature keys into
+#: folder names (``videos/<key>/``) and parquet columns, so no ``/``, spaces or quotes.
+NAME_CHARS = "letters, digits, '_', '-' and '.'"
+_NAME = re.compile(r"[A-Za-z0-9_.\-]+")
+#: Bound of scales and offsets: far beyond any unit conversion, far below float overflow.
+_BIG = 1e12
 
 
 def _section(**fields: Field) -> dict[str, Field]:
@@ -58,8 +75,10 @@ _COLUMN = _section(
     stream=Field("str", doc="Stream of the column (defaults to the feature's stream)."),
     name=Field("str", doc="Name of the value in the feature (defaults to the column name)."),
     unit=Field("str", doc="Unit after scaling (m, rad, normalized, ...)."),
-    scale=Field("float", default=1.0, doc="Stored value = source value * scale + offset."),
-    offset=Field("float", default=0.0, doc="Added after scaling."),
+    scale=Field(
+        "float", default=1.0, minimum=-_BIG, maximum=_BIG, doc="Stored value = source value * scale + offset."
+    ),
+    offset=Field("float", default=0.0, minimum=-_BIG, maximum=_BIG, doc="Added after scaling."),
 )
 
 _FEATURE = _section(
@@ -73,7 +92,9 @@ _FEATURE = _section(
         "obj",
         sub=_section(
             of=Field("str", required=True, doc="Feature whose values are shifted."),
-            steps=Field("int", default=1, minimum=0, doc="value[t] = of[t + steps]; tail padded."),
+            steps=Field(
+                "int", default=1, minimum=0, maximum=1_000_000, doc="value[t] = of[t + steps]; tail padded."
+            ),
         ),
         doc="Derive the feature from another by a time shift (upstream's action = next state).",
     ),
@@ -94,6 +115,15 @@ _STREAM = _section(
         ),
     ),
     optional=Field("bool", default=False, doc="Episodes may lack this stream."),
+    depth_max=Field(
+        "int",
+        minimum=1,
+        maximum=65535,
+        doc=(
+            "16-bit depth images (mono16, 16UC1): the raw value stored as white in the 8-bit "
+            "video (e.g. 4000 = 4 m of depth in millimetres); required for such streams."
+        ),
+    ),
     units=Field("scalars", default={}, doc="Unit of each column of a table, by column name."),
 )
 
@@ -105,9 +135,9 @@ _VIEW = _section(
 
 RIG: dict[str, Field] = _section(
     name=Field("str", required=True, doc="Schema name."),
-    description=Field("str", default="", doc="Free text."),
+    description=Field("str", doc="Free text."),
     robot_type=Field("str", required=True, doc="LeRobot `robot_type`."),
-    fps=Field("int", required=True, minimum=1, doc="Control rate in Hz (the dataset fps)."),
+    fps=Field("int", required=True, minimum=1, maximum=100_000, doc="Control rate in Hz (the dataset fps)."),
     source=Field(
         "obj",
         default={},
@@ -132,8 +162,15 @@ RIG: dict[str, Field] = _section(
         "obj",
         default={},
         sub=_section(
-            stream=Field("str", doc="Numeric stream whose rows are the control ticks."),
-            rate=Field("float", minimum=0.001, doc="Fixed-rate grid in Hz instead of a stream."),
+            stream=Field(
+                "str", doc="Stream whose rows (a table) or frames (a camera) are the control ticks."
+            ),
+            rate=Field(
+                "float",
+                minimum=0.001,
+                maximum=100_000,
+                doc="Fixed-rate grid in Hz over the time range every stream covers, instead of a stream.",
+            ),
         ),
         doc="The control clock every stream is aligned to.",
     ),
@@ -141,36 +178,61 @@ RIG: dict[str, Field] = _section(
         "obj",
         default={},
         sub=_section(
-            tolerance_s=Field("float", minimum=0.0, doc="Max frame-to-tick offset; null: half a period."),
-            max_hold=Field("int", default=3, minimum=0, doc="Ticks a gap may be filled by holding."),
+            tolerance_s=Field(
+                "float", minimum=0.0, maximum=3600.0, doc="Max frame-to-tick offset; null: half a period."
+            ),
+            max_hold=Field(
+                "int", default=3, minimum=0, maximum=1_000_000, doc="Ticks a gap may be filled by holding."
+            ),
             index_fallback=Field("bool", default=True, doc="Align streams without timestamps by index."),
         ),
         doc="Alignment policy of camera frames onto control ticks.",
     ),
-    streams=Field("map", required=True, item=Field("obj", sub=_STREAM), doc="Streams by name."),
-    features=Field("map", required=True, item=Field("obj", sub=_FEATURE), doc="LeRobot numeric features."),
+    streams=Field("map", required=True, names=True, item=Field("obj", sub=_STREAM), doc="Streams by name."),
+    features=Field(
+        "map",
+        default={},
+        empty=True,
+        names=True,
+        item=Field("obj", sub=_FEATURE),
+        doc="LeRobot numeric features (none: a dataset of videos only).",
+    ),
     gripper=Field(
         "obj",
         sub=_section(
             stream=Field("str", required=True, doc="Stream of the measured gripper width."),
             column=Field("str", required=True, doc="Column of the width."),
             unit=Field("enum", default="m", choices=("m", "mm", "cm", "normalized"), doc="Unit."),
-            scale=Field("float", doc="Metres per source unit (required for `normalized`)."),
+            scale=Field(
+                "float", minimum=1e-9, maximum=1e3, doc="Metres per source unit (required for `normalized`)."
+            ),
         ),
         doc="Measured gripper width (phase segmentation).",
     ),
-    views=Field("map", required=True, item=Field("obj", sub=_VIEW), doc="Camera views by name."),
+    views=Field(
+        "map",
+        default={},
+        empty=True,
+        names=True,
+        item=Field("obj", sub=_VIEW),
+        doc="Camera views by name (none: a numeric-only dataset).",
+    ),
     canvas=Field(
         "obj",
-        required=True,
         sub=_section(
-            feature=Field("str", default="observation.images.canvas", doc="Canvas video feature key."),
-            view_size=Field("int", default=256, minimum=16, doc="Side of each visual tile (px)."),
-            tactile_size=Field("int", default=128, minimum=8, doc="Side of each tactile tile (px)."),
-            visual=Field("list", required=True, item=Field("str"), doc="Visual views, left to right."),
-            tactile=Field("list", required=True, item=Field("str"), doc="Tactile views, top to bottom."),
+            feature=Field(
+                "str", default="observation.images.canvas", names=True, doc="Canvas video feature key."
+            ),
+            view_size=Field(
+                "int", default=256, minimum=16, maximum=4096, doc="Side of each visual tile (px)."
+            ),
+            tactile_size=Field(
+                "int", default=128, minimum=8, maximum=4096, doc="Side of each tactile tile (px)."
+            ),
+            visual=Field("list", default=[], item=Field("str"), doc="Visual views, left to right."),
+            tactile=Field("list", default=[], item=Field("str"), doc="Tactile views, top to bottom."),
         ),
-        doc="The shared visuo-tactile canvas.",
+        doc="The shared visuo-tactile canvas (absent: no canvas, every view is its own feature).",
     ),
 )
 
@@ -235,14 +297,11 @@ def _check_value(value: Any, spec: Field, path: str, file: Path | None) -> Any:
     if kind == "str":
         if not isinstance(value, str) or not value:
             raise _fail(path, "a non-empty string", value, file)
+        if spec.names:
+            _check_name(value, path, file)
         return value
     if kind in ("int", "float"):
-        ok = isinstance(value, int) if kind == "int" else isinstance(value, int | float)
-        if isinstance(value, bool) or not ok:
-            raise _fail(path, "an integer" if kind == "int" else "a number", value, file)
-        if spec.minimum is not None and value < spec.minimum:
-            raise _fail(path, f"a number >= {spec.minimum:g}", value, file)
-        return int(value) if kind == "int" else float(value)
+        return _check_number(value, spec, path, file)
     if kind == "bool":
         if not isinstance(value, bool):
             raise _fail(path, "true or false", value, file)
@@ -258,10 +317,14 @@ def _check_value(value: Any, spec: Field, path: str, file: Path | None) -> Any:
             raise _fail(path, "a mapping", value, file)
         return _check_obj(value, spec.sub, path, file)
     if kind == "map":
-        if not isinstance(value, Mapping) or not value:
-            raise _fail(path, "a non-empty mapping of names", value, file)
+        if not isinstance(value, Mapping) or (not value and not spec.empty):
+            expected = "a mapping of names" if spec.empty else "a non-empty mapping of names"
+            raise _fail(path, expected, value, file)
         if spec.item is None:
             raise _fail(path, "a mapping", value, file)
+        if spec.names:
+            for k in value:
+                _check_name(k, f"{path}.{k}", file)
         return {str(k): _check_value(v, spec.item, f"{path}.{k}", file) for k, v in value.items()}
     if kind == "list":
         if not isinstance(value, list):
@@ -275,8 +338,46 @@ def _check_value(value: Any, spec: Field, path: str, file: Path | None) -> Any:
         for k, v in value.items():
             if not isinstance(v, str | int | float) or isinstance(v, bool):
                 raise _fail(f"{path}.{k}", "a string or number", v, file)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise _fail(f"{path}.{k}", "a finite number", v, file)
         return {str(k): v for k, v in value.items()}
     raise _fail(path, f"a value of internal type {kind}", value, file)
+
+
+def _check_number(value: Any, spec: Field, path: str, file: Path | None) -> int | float:
+    """An int or float within the field's bounds; NaN, infinities and huge values refused."""
+    is_int = spec.type == "int"
+    ok = isinstance(value, int) if is_int else isinstance(value, int | float)
+    if isinstance(value, bool) or not ok:
+        raise _fail(path, "an integer" if is_int else "a number", value, file)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise _fail(path, "a finite number", value, file)
+    bounds = _bounds(spec)
+    if (spec.minimum is not None and value < spec.minimum) or (
+        spec.maximum is not None and value > spec.maximum
+    ):
+        # str() of a huge int is slow (and refused past 4300 digits): show its size instead
+        huge = isinstance(value, int) and abs(value) > 10**15
+        digits = int(value.bit_length() * 0.30103) + 1 if huge else 0
+        shown = f"an integer of about {digits} digits" if huge else _show(value)
+        raise SchemaError(f"{path or '<top level>'}: expected a number {bounds}, found {shown}", file=file)
+    return int(value) if is_int else float(value)
+
+
+def _bounds(spec: Field) -> str:
+    lo, hi = spec.minimum, spec.maximum
+    if lo is not None and hi is not None:
+        return f"from {lo:g} to {hi:g}"
+    return f">= {lo:g}" if lo is not None else f"<= {hi:g}" if hi is not None else "(any)"
+
+
+def _check_name(name: Any, path: str, file: Path | None) -> None:
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise SchemaError(
+            f"{path}: expected a name of {NAME_CHARS} (LeRobot feature keys become folder names), "
+            f"found {_show(name)}",
+            file=file,
+        )
 
 
 def json_schema() -> dict[str, Any]:
@@ -306,6 +407,8 @@ def _json_field(spec: Field) -> dict[str, Any]:
         out = {"type": "integer" if spec.type == "int" else "number"}
         if spec.minimum is not None:
             out["minimum"] = spec.minimum
+        if spec.maximum is not None:
+            out["maximum"] = spec.maximum
     elif spec.type == "bool":
         out = {"type": "boolean"}
     elif spec.type == "enum":
@@ -317,9 +420,11 @@ def _json_field(spec: Field) -> dict[str, Any]:
     elif spec.type == "map":
         out = {
             "type": "object",
-            "minProperties": 1,
+            "minProperties": 0 if spec.empty else 1,
             "additionalProperties": _json_field(spec.item or Field("str")),
         }
+        if spec.names:
+            out["propertyNames"] = {"pattern": f"^{_NAME.pattern}$"}
     elif spec.type == "list":
         out = {"type": "array", "items": _json_field(spec.item or Field("str"))}
     else:

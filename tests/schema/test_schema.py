@@ -57,7 +57,7 @@ def test_roundtrip_through_document() -> None:
     [
         (lambda d: d.pop("fps"), r"fps: required key is missing"),
         (lambda d: d.update(fps="thirty"), r"fps: expected an integer, found str 'thirty'"),
-        (lambda d: d.update(fps=0), r"fps: expected a number >= 1, found int 0"),
+        (lambda d: d.update(fps=0), r"fps: expected a number from 1 to 100000, found int 0"),
         (lambda d: d.update(colour="red"), r"colour: unknown key; expected one of name, description"),
         (
             lambda d: d["streams"]["third_view"].update(kind="video"),

@@ -138,7 +138,7 @@ def test_table_rows_out_of_order_are_sorted(tmp_path: Path) -> None:
 def test_missing_and_unsupported_topics(export: Callable[..., Path], tmp_path: Path) -> None:
     (ep, *_) = open_episodes(export("bag1"))
     with pytest.raises(
-        SourceError, match=r"missing topic '/wrist/force'; topics present: /actions/eef_pose, /cameras"
+        SourceError, match=r"missing topic '/wrist/force'; nearest topics present: '/.*' \(of 10\)$"
     ):
         ep.read_table("/wrist/force")
     with pytest.raises(

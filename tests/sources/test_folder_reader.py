@@ -63,7 +63,7 @@ def test_bad_cells_name_column_and_row(episode: Path, value: str, message: str) 
 
 
 def test_missing_stream_lists_what_exists(episode: Path) -> None:
-    with pytest.raises(SourceError, match=r"missing stream 'top_view' .*streams present: actions.eef_pose"):
+    with pytest.raises(SourceError, match=r"missing stream 'top_view' .*nearest streams present: '.*view'"):
         FolderEpisode(episode).stream("top_view")
 
 

@@ -89,8 +89,11 @@ def test_raw_images() -> None:
     assert np.array_equal(raw_to_rgb(_raw("mono8", gray)), np.repeat(gray[:, :, None], 3, axis=2))
     depth = rng.integers(0, 65536, (6, 5), dtype=np.uint16)
     for big in (False, True):
-        out = raw_to_rgb(_raw("mono16", depth, big=big))
-        assert np.array_equal(out[:, :, 0], (depth >> 8).astype(np.uint8))
+        out = raw_to_rgb(_raw("mono16", depth, big=big), depth_max=4000)
+        want = (np.minimum(depth, 4000).astype(np.int64) * 255 // 4000).astype(np.uint8)
+        assert np.array_equal(out[:, :, 0], want) and out[:, :, 0].max() == 255
+    with pytest.raises(DecodeError, match=r"16-bit image \(16uc1\) needs a fixed scale .* set `depth_max`"):
+        raw_to_rgb(_raw("16UC1", depth))
     with pytest.raises(DecodeError, match=r"raw image encoding 'yuv422' is not supported"):
         raw_to_rgb(_raw("yuv422", rgb))
     short = _raw("rgb8", rgb)

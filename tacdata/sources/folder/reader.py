@@ -17,6 +17,7 @@ import polars as pl
 
 from tacdata.errors import SourceError
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
+from tacdata.sources.presence import nearest_names
 from tacdata.timecols import find_time_column, to_ns
 from tacdata.video.decode import iter_decoded, probe
 from tacdata.video.scale import ScaleTo
@@ -105,14 +106,14 @@ class FolderEpisode:
         try:
             return self._streams[name]
         except KeyError:
-            have = ", ".join(sorted(self._streams)) or "none"
             folder = (
                 (IMAGE_PREFIX + name)
                 if not name.startswith("observation.") and not name.startswith("actions.")
                 else name
             )
             raise SourceError(
-                f"missing stream {name!r} (expected folder {folder}/); streams present: {have}",
+                f"missing stream {name!r} (expected folder {folder}/); nearest streams present: "
+                f"{nearest_names(name, self._streams)}",
                 episode=self.episode_id,
                 stream=name,
                 file=self._path / folder,

@@ -28,6 +28,7 @@ from tacdata.sources.messages.store import MessageStore, RawMessage, TopicInfo
 from tacdata.sources.messages.tables import TableBuilder, select_field
 from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind, stream_kind
 from tacdata.sources.messages.video import REMUXABLE, Packet, PacketDecoder, codec_of, is_keyframe
+from tacdata.sources.presence import nearest_names
 from tacdata.video.scale import ScaleTo, resize_image
 
 __all__ = ["MessageEpisode"]
@@ -119,9 +120,8 @@ class MessageEpisode:
         topics = self._store.topics()
         info = topics.get(name)
         if info is None:
-            have = ", ".join(sorted(topics)) or "none"
             raise SourceError(
-                f"missing topic {name!r}; topics present: {have}",
+                f"missing topic {name!r}; nearest topics present: {nearest_names(name, topics)}",
                 episode=self._id,
                 stream=name,
                 file=self._store.path,
@@ -354,7 +354,13 @@ class MessageEpisode:
         if kind is MessageKind.COMPRESSED_VIDEO:
             yield from self._iter_video_frames(name, threads=threads, size=size)
             return
-        convert = raw_to_rgb if kind is MessageKind.IMAGE else compressed_to_rgb
+        depth_max = self._options.depth_max.get(name)
+
+        def convert(msg: Any) -> np.ndarray:
+            if kind is MessageKind.IMAGE:
+                return raw_to_rgb(msg, depth_max=depth_max)
+            return compressed_to_rgb(msg)
+
         prev: int | None = None
         for index, (_, msg, t) in enumerate(self._decoded(name)):
             if prev is not None and t < prev:

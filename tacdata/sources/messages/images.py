@@ -1,9 +1,10 @@
 """Image messages to ``(H, W, 3)`` uint8 RGB arrays.
 
 Raw images (``sensor_msgs/Image``, ``foxglove.RawImage``): ``rgb8``, ``bgr8``, ``rgba8``,
-``bgra8``, ``mono8`` and ``mono16`` (16-bit values keep their high byte, so a depth image is
-viewable but not rescaled per frame). Compressed images (``sensor_msgs/CompressedImage``,
-``foxglove.CompressedImage``): JPEG and PNG through OpenCV.
+``bgra8``, ``mono8``, and 16-bit depth (``mono16``, ``16UC1``) scaled to 8 bits by a fixed,
+declared ``depth_max`` (the raw value shown white; never per frame, never silently).
+Compressed images (``sensor_msgs/CompressedImage``, ``foxglove.CompressedImage``): JPEG and
+PNG through OpenCV.
 """
 
 from __future__ import annotations
@@ -31,11 +32,17 @@ RAW_ENCODINGS: dict[str, tuple[int, int]] = {
 }
 
 
-def raw_to_rgb(msg: Any) -> np.ndarray:
+def raw_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
     """Convert a raw image message to RGB, honouring ``step`` (row padding) and endianness.
 
+    Args:
+        msg: The image message.
+        depth_max: 16-bit images only: the raw value mapped to 255
+            (``gray = min(value, depth_max) * 255 // depth_max``).
+
     Raises:
-        DecodeError: Unsupported encoding, or fewer bytes than ``height * step``.
+        DecodeError: Unsupported encoding, fewer bytes than ``height * step``, or a 16-bit
+            image without ``depth_max``.
     """
     encoding = str(get(msg, "encoding", "")).lower()
     if encoding not in RAW_ENCODINGS:
@@ -56,9 +63,14 @@ def raw_to_rgb(msg: Any) -> np.ndarray:
     rows = np.frombuffer(data, dtype=np.uint8, count=height * step).reshape(height, step)
     pixels = rows[:, : width * channels * depth]
     if depth == 2:
+        if depth_max is None:
+            raise DecodeError(
+                f"16-bit image ({encoding}) needs a fixed scale to 8 bits: set `depth_max` on its "
+                "stream in the rig schema (the raw value shown white, e.g. 4000 for 4 m of depth in mm)"
+            )
         big = bool(get(msg, "is_bigendian", False))
         values = np.ascontiguousarray(pixels).view(">u2" if big else "<u2").reshape(height, width)
-        gray = (values >> 8).astype(np.uint8)
+        gray = (np.minimum(values, depth_max).astype(np.uint32) * 255 // depth_max).astype(np.uint8)
         return np.repeat(gray[:, :, None], 3, axis=2)
     image = pixels.reshape(height, width, channels)
     if channels == 1:

@@ -52,6 +52,8 @@ class SourceOptions:
         metadata_topic: ``std_msgs/String`` topic holding a JSON object of episode metadata
             (the synthetic exporters write ``/metadata``); ignored when absent.
         truncated: Policy for MCAP files without a footer.
+        depth_max: Per topic of 16-bit depth images, the raw value stored as white (8-bit
+            video keeps ``min(value, depth_max) * 255 // depth_max``).
     """
 
     time_source: TimeSource = TimeSource.HEADER
@@ -60,6 +62,7 @@ class SourceOptions:
     task_topic: str | None = None
     metadata_topic: str | None = "/metadata"
     truncated: TruncatedPolicy = TruncatedPolicy.ERROR
+    depth_max: Mapping[str, int] = field(default_factory=dict)
 
     def time_source_of(self, topic: str) -> TimeSource:
         """The clock used for ``topic``."""
@@ -91,6 +94,10 @@ class SourceOptions:
                 if not isinstance(value, Mapping):
                     raise SchemaError(f"time_sources must map topics to {_choices(TimeSource)}", stream=key)
                 kwargs[key] = {str(t): _enum(TimeSource, v, f"time_sources[{t}]") for t, v in value.items()}
+            elif key == "depth_max":
+                if not isinstance(value, Mapping):
+                    raise SchemaError("depth_max must map topics to raw 16-bit values", stream=key)
+                kwargs[key] = {str(t): int(v) for t, v in value.items()}
             elif key == "truncated":
                 kwargs[key] = _enum(TruncatedPolicy, value, key)
             else:
@@ -123,6 +130,9 @@ def schema_source_options(schema: Any) -> dict[str, Any]:
     options: dict[str, Any] = dict(source.options)
     if source.episode_marker:
         options["episode_marker"] = source.episode_marker
+    depth = {s.key: s.depth_max for s in schema.streams.values() if getattr(s, "depth_max", None)}
+    if depth:
+        options["depth_max"] = depth
     options["time_sources"] = {
         s.key: getattr(s.time_source, "value", s.time_source)
         for s in schema.streams.values()

@@ -3,7 +3,7 @@
 # Reproduces upstream TacPAC's feature set (observation.state 8, action 8,
 # observation.state.eef_pose 10, actions.eef_pose 10) plus the shared visuo-tactile canvas.
 name: flexiv_intac_mcap
-description: Flexiv Rizon 4 arm, Grav gripper, two InTac S1 vision-based tactile sensors.
+description: Flexiv Rizon 4 arm, Grav gripper, two InTac S1 vision-based tactile sensors. Recorded as MCAP (ROS 2 / protobuf topics).
 robot_type: flexiv_rizon4
 fps: 30
 
