@@ -25,6 +25,7 @@ CAMERA_ONLY: dict[str, Any] = {
     },
     "views": {"color": {"stream": "color", "kind": "visual"}, "depth": {"stream": "depth", "kind": "visual"}},
 }
+_NAN = float("nan")
 JOINTS_ONLY: dict[str, Any] = {
     "name": "joints",
     "robot_type": "kuka",
@@ -74,7 +75,7 @@ def _edited(base: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
 @pytest.mark.parametrize(
     ("path", "value", "message"),
     [
-        ("alignment.tolerance_s", float("nan"), r"alignment.tolerance_s: expected a finite number, found float nan"),
+        ("alignment.tolerance_s", _NAN, r"alignment.tolerance_s: expected a finite number, found float nan"),
         ("alignment.tolerance_s", float("inf"), r"alignment.tolerance_s: expected a finite number"),
         ("alignment.tolerance_s", 1e300, r"alignment.tolerance_s: expected a number from 0 to 3600"),
         ("fps", 10**40, r"fps: expected a number from 1 to 100000, found an integer of about 41 digits"),
@@ -90,24 +91,31 @@ def test_numbers_must_be_finite_and_in_range(path: str, value: Any, message: str
 
 
 @pytest.mark.parametrize(
-    ("path", "value", "message"),
+    ("feature", "value", "message"),
     [
-        ("clock", {"rate": float("inf")}, r"clock.rate: expected a finite number"),
-        ("features.observation.state", {"stream": "joints", "columns": [{"column": "a", "scale": float("nan")}]},
-         r"features.observation.state.columns\[0\].scale: expected a finite number"),
-        ("features.action", {"shift": {"of": "observation.state", "steps": 1e30}},
-         r"features.action.shift.steps: expected an integer, found float 1e\+30"),
-        ("features.observation.state", {"stream": "joints", "columns": [{"column": "a", "offset": 1e300}]},
-         r"offset: expected a number from -1e\+12 to 1e\+12"),
+        (
+            "observation.state",
+            {"stream": "joints", "columns": [{"column": "a", "scale": _NAN}]},
+            r"features.observation.state.columns\[0\].scale: expected a finite number",
+        ),
+        (
+            "action",
+            {"shift": {"of": "observation.state", "steps": 1e30}},
+            r"features.action.shift.steps: expected an integer, found float 1e\+30",
+        ),
+        (
+            "observation.state",
+            {"stream": "joints", "columns": [{"column": "a", "offset": 1e300}]},
+            r"offset: expected a number from -1e\+12 to 1e\+12",
+        ),
     ],
 )
-def test_joint_rig_numbers_are_checked(path: str, value: Any, message: str) -> None:
-    doc = _edited(JOINTS_ONLY, "features", dict(JOINTS_ONLY["features"]))
-    doc["features"][path.split(".", 1)[1]] = value if path.startswith("features") else None
-    if not path.startswith("features"):
-        doc = _edited(JOINTS_ONLY, path, value)
+def test_feature_numbers_are_checked(feature: str, value: Any, message: str) -> None:
+    doc = _edited(JOINTS_ONLY, "features", {**JOINTS_ONLY["features"], feature: value})
     with pytest.raises(SchemaError, match=message):
         schema_from_dict(doc)
+    with pytest.raises(SchemaError, match=r"clock.rate: expected a finite number"):
+        schema_from_dict(_edited(JOINTS_ONLY, "clock", {"rate": float("inf")}))
 
 
 def test_yaml_nan_inf_and_5000_digit_integers_name_the_key(tmp_path: Path) -> None:
@@ -125,9 +133,9 @@ def test_yaml_nan_inf_and_5000_digit_integers_name_the_key(tmp_path: Path) -> No
 @pytest.mark.parametrize(
     ("path", "value", "message"),
     [
-        ("streams", {"a/b": {"kind": "camera", "key": "/c"}}, r"streams.a/b: expected a name of letters"),
+        ("streams", {"a/b": {"kind": "camera", "key": "/c"}}, r"streams.a/b: expected a name of letter"),
         ("views", {"my view": {"stream": "color", "kind": "visual"}}, r"views.my view: expected a name"),
-        ("canvas", {"feature": "observation/canvas", "visual": ["color"]}, r"canvas.feature: expected a name"),
+        ("canvas", {"feature": "obs/canvas", "visual": ["color"]}, r"canvas.feature: expected a name"),
     ],
 )
 def test_names_are_limited_to_what_lerobot_accepts(path: str, value: Any, message: str) -> None:
