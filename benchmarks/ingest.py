@@ -327,9 +327,9 @@ def _timing(session: Path, episodes: list[Path], runs: Path, *, quick: bool) -> 
             tactile_video=tac,
         )
         enc = sum(
-            v for e in written for k, v in e["timings"].items() if k.startswith("encode") and "tactile" in k
+            v for e in written for k, v in e.timings.items() if k.startswith("encode") and "tactile" in k
         )
-        rmx = sum(v for e in written for k, v in e["timings"].items() if k.startswith("remux"))
+        rmx = sum(v for e in written for k, v in e.timings.items() if k.startswith("remux"))
         print(f"    tactile encode {enc:6.2f} s, remux {rmx:5.2f} s")
 
 

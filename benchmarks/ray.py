@@ -58,16 +58,16 @@ def time_ingest(
     Through an executor, ingest hears a ``frames`` event when a staged episode reaches the
     driver and an ``episode`` event once the writer appended it: the gap is the serial part.
     """
-    from tacdata.ingest import ProgressEvent, ingest
+    from tacdata.ingest import EpisodeStatus, ProgressEvent, ProgressKind, ingest
     from tacdata.schema import default_schema
 
     appending: list[float] = []
     arrived = [0.0]
 
     def on_progress(e: ProgressEvent) -> None:
-        if e.kind == "frames":
+        if e.kind is ProgressKind.FRAMES:
             arrived[0] = time.perf_counter()
-        elif e.kind == "episode" and e.status == "done" and arrived[0]:
+        elif e.kind is ProgressKind.EPISODE and e.status is EpisodeStatus.DONE and arrived[0]:
             appending.append(time.perf_counter() - arrived[0])
             arrived[0] = 0.0
 

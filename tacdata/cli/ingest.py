@@ -70,7 +70,7 @@ def ingest(
     Example: tacdata ingest raw/ --out datasets/plug --workers 4 --view-features --tactile-video copy
     (on a cluster: add --executor ray --address HEAD:6379, with --out on a filesystem every node shares)
     """
-    from tacdata.ingest import IngestOptions, ProgressEvent, TactileMode
+    from tacdata.ingest import IngestOptions, ProgressEvent, ProgressKind, TactileMode
     from tacdata.ingest import ingest as run
     from tacdata.schema import load_schema
     from tacdata.video.encode import VideoSettings
@@ -102,12 +102,12 @@ def ingest(
             frames = [0]
 
             def on_progress(e: ProgressEvent) -> None:
-                if e.kind == "planned":
+                if e.kind is ProgressKind.PLANNED:
                     bar.reset(total=e.episodes)
-                elif e.kind == "frames":
+                elif e.kind is ProgressKind.FRAMES:
                     frames[0] += e.frames
                     bar.set_postfix_str(f"{frames[0] / max(1e-6, time.monotonic() - started):.0f} frames/s")
-                elif e.kind == "episode":
+                elif e.kind is ProgressKind.EPISODE:
                     bar.update(1)
 
             result = run(
@@ -130,12 +130,8 @@ def ingest(
         f"({result.frames_per_s:.0f} frames/s); skipped {len(result.skipped)} already ingested"
     )
     if result.failed:
-        for f in result.failed:
-            typer.secho(
-                f"failed: {f.get('episode')}: {f.get('stream') or ''} {f.get('file') or ''}: {f['message']}",
-                err=True,
-                fg=typer.colors.RED,
-            )
+        for error in result.failed:
+            typer.secho(f"failed: {error}", err=True, fg=typer.colors.RED)
         typer.echo(f"{len(result.failed)} episode(s) failed; report: {result.error_report}")
         raise typer.Exit(EXIT_FAILED)
 

@@ -83,11 +83,11 @@ def phases(
 
         def progress(outcome: object) -> None:
             nonlocal failed
-            from tacdata.phases.plan import EpisodeFailure
+            from tacdata.phases.jobs import EpisodeFailure
 
             if isinstance(outcome, EpisodeFailure):
                 failed += 1
-                bar.write(f"failed: {outcome.source} {outcome.episode}: {outcome.error.get('message')}")
+                bar.write(f"failed: {outcome.source} {outcome.episode}: {outcome.error.message}")
             bar.update(1)
 
         try:

@@ -1,11 +1,13 @@
-"""The one interface ingest and phases map their per-episode task through."""
+"""The one interface ingest and phases map their per-episode tasks through."""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from types import TracebackType
 from typing import TypeVar
+
+from tacdata.executor.progress import ProgressSink
 
 __all__ = ["Executor"]
 
@@ -24,10 +26,15 @@ class Executor(ABC):
     name: str = "executor"
 
     @abstractmethod
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_progress: ProgressSink | None = None
+    ) -> Generator[R, None, None]:
         """``fn(item)`` for every item, yielded in the order of ``items``.
 
-        Closing the iterator early cancels work not started yet.
+        Closing the iterator early cancels work not started yet. ``on_progress`` is called, in
+        the calling thread, with each event a task passes to
+        :func:`tacdata.executor.progress.report` (as they happen, or when the task finishes
+        where the executor cannot carry them sooner).
         """
 
     def close(self) -> None:  # noqa: B027 (optional hook: most executors hold nothing)

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from typing import Any, TypeVar
 
 from tacdata.errors import ExecutorError, TacdataError
+from tacdata.executor import progress
 from tacdata.executor.base import Executor
+from tacdata.executor.progress import ProgressSink
 
 __all__ = ["LOCAL_CLUSTER_ENV", "RayExecutor", "local_cluster_env"]
 
@@ -36,9 +38,10 @@ def local_cluster_env() -> None:
         ray_constants.ENABLE_RAY_CLUSTER = False
 
 
-def _call(fn: Callable[[Any], Any], item: Any) -> Any:
-    """The Ray task: one item through the per-episode function."""
-    return fn(item)
+def _call(fn: Callable[[Any], Any], item: Any) -> tuple[Any, list[Any]]:
+    """The Ray task: one item through the per-episode function, and the progress it reported."""
+    events: list[Any] = []
+    return progress.call_reporting(fn, item, events.append), events
 
 
 class RayExecutor(Executor):
@@ -104,8 +107,13 @@ class RayExecutor(Executor):
             )
         return ray
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[R]:
-        """``fn(item)`` per item as Ray tasks; in input order, at most ``max_in_flight`` queued."""
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_progress: ProgressSink | None = None
+    ) -> Generator[R, None, None]:
+        """``fn(item)`` per item as Ray tasks; in input order, at most ``max_in_flight`` queued.
+
+        A task's progress events reach ``on_progress`` when the task finishes.
+        """
         if not items:
             return
         ray = self._connect()
@@ -125,7 +133,10 @@ class RayExecutor(Executor):
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 for ref in ready:
                     index = pending.pop(ref)
-                    done[index] = self._result(ray, ref, index)
+                    done[index], events = self._result(ray, ref, index)
+                    if on_progress is not None:
+                        for event in events:
+                            on_progress(event)
                 while yielded in done:
                     yield done.pop(yielded)
                     yielded += 1
@@ -133,11 +144,12 @@ class RayExecutor(Executor):
             for ref in pending:
                 ray.cancel(ref)
 
-    def _result(self, ray: Any, ref: Any, index: int) -> Any:
+    def _result(self, ray: Any, ref: Any, index: int) -> tuple[Any, list[Any]]:
         from ray.exceptions import RayError, RayTaskError
 
         try:
-            return ray.get(ref)
+            result: tuple[Any, list[Any]] = ray.get(ref)
+            return result
         except RayTaskError as exc:
             cause = getattr(exc, "cause", None)
             if isinstance(cause, TacdataError):

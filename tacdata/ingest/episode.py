@@ -56,7 +56,7 @@ class StagedVideo:
     key: str
     path: Path
     frames: int
-    mode: str
+    mode: TactileMode  # re-encoded, or the source bitstream copied
     width: int
     height: int
     samples: Path
@@ -163,9 +163,7 @@ def stage_episode(
     try:
         return _stage(reader, schema, options, Path(folder), source_hash, files, on_frames)
     except TacdataError as exc:
-        if exc.episode is None:
-            exc.episode = episode
-        raise
+        raise exc.with_context(episode=episode) from exc.__cause__
 
 
 def _stage(
@@ -218,12 +216,12 @@ def _stage(
     videos: dict[str, StagedVideo] = {}
     for f in features:
         path = folder / f"{_safe(f.key)}.mp4"
-        mode = "encode"
+        mode = TactileMode.ENCODE
         if f.key in copy:
             t0 = time.perf_counter()
             copy[f.key](path)
             timings[f"remux {f.key}"] = time.perf_counter() - t0
-            mode = "copy"
+            mode = TactileMode.COPY
         got = count_frames(path, stream=f.key, episode=episode)
         if got != n:
             raise SourceError(
@@ -293,8 +291,7 @@ def _copier(
         try:
             return write_packets_mp4(iter_packets(key), dst, fps=fps, frames=frames, stream=key)
         except TacdataError as exc:
-            exc.episode = exc.episode or episode
-            raise
+            raise exc.with_context(episode=episode) from exc.__cause__
 
     return write, None
 

@@ -122,9 +122,7 @@ class FrameCursor:
                     stream=self.stream,
                 ) from None
             except TacdataError as exc:
-                if exc.episode is None:
-                    exc.episode = self.episode
-                raise
+                raise exc.with_context(episode=self.episode) from exc.__cause__
             self._pos += 1
         if self._current is None:
             raise DecodeError("no frame decoded", episode=self.episode, stream=self.stream)

@@ -12,50 +12,28 @@ import hashlib
 import json
 import shutil
 import time
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Sequence
+from contextlib import closing
+from dataclasses import replace
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from tacdata.errors import DatasetError, SourceError, TacdataError
-from tacdata.ingest.episode import StagedEpisode, plan_video_features
+from tacdata.executor import Executor, LocalExecutor
+from tacdata.ingest.episode import STAGED_FILE, StagedEpisode, plan_video_features
+from tacdata.ingest.events import EpisodeStatus, ProgressEvent
 from tacdata.ingest.options import IngestOptions, VideoFeature
-from tacdata.ingest.pool import Job, ProgressEvent, run_jobs
 from tacdata.ingest.provenance import source_provenance
+from tacdata.ingest.result import IngestResult, WrittenEpisode
+from tacdata.ingest.stage import StageJob, stage_job
 from tacdata.ingest.txn import Transaction, output_lock, sidecar
 from tacdata.ingest.writer import DatasetWriter, read_tacdata_meta
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
 from tacdata.sources.registry import open_episodes
 
-if TYPE_CHECKING:
-    from tacdata.executor import Executor
-
 __all__ = ["IngestResult", "ProgressEvent", "ingest"]
-
-
-@dataclass(frozen=True)
-class IngestResult:
-    """Outcome of a run: what was written, skipped and failed."""
-
-    out: Path
-    written: list[dict[str, Any]] = field(default_factory=list)
-    skipped: list[str] = field(default_factory=list)
-    failed: list[dict[str, Any]] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    frames: int = 0
-    seconds: float = 0.0
-    error_report: Path | None = None
-
-    @property
-    def ok(self) -> bool:
-        """No episode failed."""
-        return not self.failed
-
-    @property
-    def frames_per_s(self) -> float:
-        """Frames written per second of wall time."""
-        return self.frames / self.seconds if self.seconds > 0 else 0.0
 
 
 def ingest(
@@ -80,7 +58,8 @@ def ingest(
         progress: Called with :class:`ProgressEvent` as work advances.
         error_report: Where to write the JSON error report (default ``<out>.errors.json``).
         executor: Where episodes are staged (:mod:`tacdata.executor`, e.g. a Ray cluster);
-            ``None``: the local process pool of ``workers``.
+            ``None``: ``workers`` local processes, or with one worker a background thread,
+            staging ahead while this process appends (``LocalExecutor(run_ahead=True)``).
 
     Raises:
         TacdataError: Bad sources or output, or (without ``keep_going``) the first bad
@@ -103,37 +82,31 @@ def ingest(
         staging = sidecar(out, "staging")
         fingerprint = _fingerprint(schema, videos)
         jobs, skipped, failed = _plan(readers, known, staging, fingerprint)
-        emit(ProgressEvent("planned", episodes=len(jobs) + len(skipped) + len(failed)))
+        emit(ProgressEvent.planned(len(jobs) + len(skipped) + len(failed)))
         for sid in skipped:
-            emit(ProgressEvent("episode", source_id=sid, status="skipped"))
+            emit(ProgressEvent.episode(sid, EpisodeStatus.SKIPPED))
         session = _Session(out, schema, videos, opts, fresh=fresh)
         first_error: TacdataError | None = None
-        written: list[dict[str, Any]] = []
+        written: list[WrittenEpisode] = []
         warnings = _changed_sources(out, jobs) if not fresh else []
+        runner = executor or LocalExecutor(opts.workers, run_ahead=True)
+        task = partial(stage_job, schema=schema, options=opts)
         try:
-            for job, outcome in _outcomes(executor, jobs, schema, opts, emit):
-                if isinstance(outcome, StagedEpisode):
-                    index = session.append(outcome)
-                    written.append(
-                        {
-                            "episode_index": index,
-                            "source_id": job.reader.episode_id,
-                            "frames": outcome.length,
-                            "timings": outcome.timings,
-                        }
-                    )
-                    warnings += [f"{job.reader.episode_id}: {w}" for w in outcome.warnings]
-                    emit(
-                        ProgressEvent(
-                            "episode", frames=outcome.length, source_id=job.reader.episode_id, status="done"
-                        )
-                    )
-                    continue
-                failed.append(outcome.context())
-                emit(ProgressEvent("episode", source_id=job.reader.episode_id, status="failed"))
-                if not opts.keep_going:
-                    first_error = outcome
-                    break
+            with closing(runner.map(task, jobs, on_progress=emit)) as outcomes:
+                for job, got in zip(jobs, outcomes, strict=True):
+                    outcome = _on_shared_filesystem(got, job)
+                    source_id = job.reader.episode_id
+                    if isinstance(outcome, StagedEpisode):
+                        index = session.append(outcome)
+                        written.append(WrittenEpisode(index, source_id, outcome.length, outcome.timings))
+                        warnings += [f"{source_id}: {w}" for w in outcome.warnings]
+                        emit(ProgressEvent.episode(source_id, EpisodeStatus.DONE, frames=outcome.length))
+                        continue
+                    failed.append(outcome)
+                    emit(ProgressEvent.episode(source_id, EpisodeStatus.FAILED))
+                    if not opts.keep_going:
+                        first_error = outcome
+                        break
             session.commit()
         except BaseException:
             session.abort()
@@ -150,7 +123,7 @@ def ingest(
         skipped=skipped,
         failed=failed,
         warnings=warnings,
-        frames=sum(w["frames"] for w in written),
+        frames=sum(w.frames for w in written),
         seconds=time.monotonic() - started,
         error_report=report,
     )
@@ -197,19 +170,16 @@ class _Session:
         self.txn = None
 
 
-def _outcomes(
-    executor: Executor | None,
-    jobs: list[Job],
-    schema: RigSchema,
-    opts: IngestOptions,
-    emit: Callable[[ProgressEvent], None],
-) -> Iterator[tuple[Job, StagedEpisode | TacdataError]]:
-    """Staged episodes in source order, from the local pool or through ``executor``."""
-    if executor is None:
-        return run_jobs(jobs, schema, opts, emit)
-    from tacdata.executor.tasks import stage_outcomes
-
-    return stage_outcomes(executor, jobs, schema, opts, emit)
+def _on_shared_filesystem(got: StagedEpisode | TacdataError, job: StageJob) -> StagedEpisode | TacdataError:
+    """The task's outcome, or an error when its staged episode is not where this process looks."""
+    if isinstance(got, TacdataError) or (got.folder / STAGED_FILE).is_file():
+        return got
+    return DatasetError(
+        f"staged episode missing from {got.folder} after its task finished; the staging folder "
+        "must be on a filesystem every node shares (put --out there)",
+        episode=job.reader.episode_id,
+        file=got.folder,
+    )
 
 
 def _effective_schema(schema: RigSchema, opts: IngestOptions) -> RigSchema:
@@ -294,7 +264,7 @@ def _known_hashes(out: Path) -> set[str]:
     return {e.get("source_hash", "") for e in meta.get("episodes", [])}
 
 
-def _changed_sources(out: Path, jobs: list[Job]) -> list[str]:
+def _changed_sources(out: Path, jobs: list[StageJob]) -> list[str]:
     """Warnings for episodes whose id is in the dataset already but whose files changed."""
     meta = read_tacdata_meta(out) or {}
     before = {e.get("source_id"): e.get("episode_index") for e in meta.get("episodes", [])}
@@ -313,29 +283,34 @@ def _fingerprint(schema: RigSchema, videos: list[VideoFeature]) -> str:
 
 def _plan(
     readers: list[EpisodeReader], known: set[str], staging: Path, fingerprint: str
-) -> tuple[list[Job], list[str], list[dict[str, Any]]]:
-    jobs: list[Job] = []
+) -> tuple[list[StageJob], list[str], list[TacdataError]]:
+    jobs: list[StageJob] = []
     skipped: list[str] = []
-    failed: list[dict[str, Any]] = []
+    failed: list[TacdataError] = []
     seen = set(known)
     for i, reader in enumerate(readers):
         try:
             digest, files = source_provenance(reader)
         except TacdataError as exc:
-            failed.append(exc.context())
+            failed.append(exc)
             continue
         if digest in seen:
             skipped.append(reader.episode_id)
             continue
         seen.add(digest)
-        jobs.append(Job(i, reader, digest, files, staging / f"{digest[:24]}-{fingerprint}"))
+        jobs.append(StageJob(i, reader, digest, files, staging / f"{digest[:24]}-{fingerprint}"))
     return jobs, skipped, failed
 
 
 def _write_report(
-    path: Path, out: Path, written: list[dict[str, Any]], skipped: list[str], failed: list[dict[str, Any]]
+    path: Path, out: Path, written: list[WrittenEpisode], skipped: list[str], failed: list[TacdataError]
 ) -> Path:
-    data = {"dataset": str(out), "written": len(written), "skipped": len(skipped), "failed": failed}
+    data = {
+        "dataset": str(out),
+        "written": len(written),
+        "skipped": len(skipped),
+        "failed": [error.as_dict() for error in failed],
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=1))

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from tacdata.errors import DatasetError
-from tacdata.phases.plan import EpisodeFailure, EpisodeJob, PhaseRig, Plan
+from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec, schema_from_dict
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
 from tacdata.video.decode import iter_segment

@@ -6,8 +6,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from tacdata.phases.contrasts import PHASE_LABELS, EpisodeContrast, Summary
+from tacdata.phases.jobs import EpisodeFailure
 from tacdata.phases.options import PhaseOptions
-from tacdata.phases.plan import EpisodeFailure
 
 __all__ = ["render_report", "write_report"]
 
@@ -124,7 +124,7 @@ def render_report(
     out += _episode_table(contrasts)
     if failures:
         out += ["## Failed episodes", ""]
-        out += [f"- {f.source} {f.episode or ''}: {f.error.get('message')}" for f in failures]
+        out += [f"- {f.source} {f.episode or ''}: {f.error.message}" for f in failures]
         out.append("")
     out += ["## Options", "", "| option | value |", "|---|---|"]
     out += [f"| {k} | {v} |" for k, v in options.as_dict().items()]

@@ -8,20 +8,19 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from tacdata.errors import TacdataError
+from tacdata.executor import Executor, LocalExecutor
 from tacdata.phases.contrasts import EpisodeContrast, Summary, episode_contrast, summarise
 from tacdata.phases.episode import EpisodeAnalysis, analyse_episode
+from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, Plan
 from tacdata.phases.options import PhaseOptions
-from tacdata.phases.plan import EpisodeFailure, EpisodeJob, Plan, plan_sources
+from tacdata.phases.plan import plan_sources
 from tacdata.phases.report import write_report
 from tacdata.phases.tables import EPISODES_FILE, FRAMES_FILE, FramesWriter, write_episodes
 from tacdata.schema import RigSchema
-
-if TYPE_CHECKING:
-    from tacdata.executor import Executor
 
 __all__ = ["Outcome", "analyse_job", "iter_outcomes", "run_phases", "write_outputs"]
 
@@ -52,17 +51,18 @@ def analyse_job(job: EpisodeJob, options: PhaseOptions, decode_threads: bool = F
         return EpisodeFailure.of(job.source, job.episode, exc)
 
 
-def _analyse_star(args: tuple[EpisodeJob, PhaseOptions, bool]) -> Outcome:
-    return analyse_job(*args)
-
-
 def iter_outcomes(
-    jobs: Sequence[EpisodeJob], *, options: PhaseOptions, workers: int = 1, decode_threads: bool = False
+    jobs: Sequence[EpisodeJob],
+    *,
+    options: PhaseOptions,
+    workers: int = 1,
+    decode_threads: bool = False,
+    executor: Executor | None = None,
 ) -> Iterator[Outcome]:
-    """Analyse jobs, ``workers`` at a time (this process and ``workers - 1`` others), in order."""
-    from tacdata.executor.local import LocalExecutor
-
-    yield from LocalExecutor(workers).map(_analyse_star, [(job, options, decode_threads) for job in jobs])
+    """Analyse jobs in order through ``executor`` (``None``: ``workers`` at a time on this
+    machine, this process and ``workers - 1`` others)."""
+    runner = executor or LocalExecutor(workers)
+    yield from runner.map(partial(analyse_job, options=options, decode_threads=decode_threads), jobs)
 
 
 def run_phases(
@@ -116,12 +116,9 @@ def run_phases(
             warn(message)
     if on_plan is not None:
         on_plan(len(plan.jobs))
-    if executor is None:
-        outcomes = iter_outcomes(plan.jobs, options=options, workers=workers, decode_threads=decode_threads)
-    else:
-        from tacdata.executor.tasks import analyse_outcomes
-
-        outcomes = analyse_outcomes(executor, plan.jobs, options=options, decode_threads=decode_threads)
+    outcomes = iter_outcomes(
+        plan.jobs, options=options, workers=workers, decode_threads=decode_threads, executor=executor
+    )
     summary, contrasts, failures = write_outputs(out, outcomes, plan=plan, options=options, progress=progress)
     dropped = summary.keyframe_dropped_fraction
     if dropped is not None and dropped > MAX_DROPPED_FRACTION:
@@ -184,9 +181,14 @@ def write_outputs(
     _write_json(out / SUMMARY_FILE, summary.to_dict())
     _write_json(
         out / ERRORS_FILE,
-        [{"source": f.source, "episode": f.episode, **f.error} for f in failures],
+        [{"source": f.source, "episode": f.episode, **_context_of(f.error)} for f in failures],
     )
     return summary, contrasts, failures
+
+
+def _context_of(error: TacdataError) -> dict[str, str | float | None]:
+    """An error's report entry without its episode (the failure's own, which the error may lack)."""
+    return {k: v for k, v in error.as_dict().items() if k != "episode"}
 
 
 def _write_json(path: Path, data: object) -> None:

@@ -18,8 +18,8 @@ import pyarrow.parquet as pq
 from tacdata.errors import DatasetError
 from tacdata.phases.contrasts import EpisodeContrast
 from tacdata.phases.dataset import TACDATA_FILE, DatasetEpisode
+from tacdata.phases.jobs import Plan
 from tacdata.phases.options import PhaseOptions
-from tacdata.phases.plan import Plan
 from tacdata.phases.segment import Phase
 from tacdata.phases.tables import read_episode_frames
 

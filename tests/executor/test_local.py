@@ -9,8 +9,10 @@ import pytest
 from typer.testing import CliRunner
 
 from tacdata.cli.main import app
-from tacdata.errors import ExecutorError
+from tacdata.errors import DecodeError, ErrorContext, ExecutorError
 from tacdata.executor import LocalExecutor, RayExecutor, make_executor
+from tacdata.executor.local import RUN_AHEAD_THREAD
+from tacdata.executor.progress import report
 
 runner = CliRunner()
 
@@ -41,6 +43,59 @@ def test_this_process_works_beside_the_pool_and_errors_propagate() -> None:
     for workers in (2, 3):
         with pytest.raises(ValueError, match="item 3 is bad"):
             list(LocalExecutor(workers).map(_fail_on_three, list(range(8))))
+
+
+def _reporting(x: int) -> int:
+    for k in range(3):
+        report((x, k, os.getpid()))
+    if x == 5:
+        raise DecodeError("bad packet", episode=f"ep{x}", stream="left_tactile", file="v.mp4", time_s=0.5)
+    return x
+
+
+@pytest.mark.parametrize(
+    ("workers", "run_ahead"), [(1, False), (1, True), (2, False), (2, True)], ids=lambda v: str(v)
+)
+def test_progress_reaches_the_calling_thread_and_errors_arrive_whole(workers: int, run_ahead: bool) -> None:
+    """Every mode: in this thread, beside a pool, ahead in a thread, ahead in a pool."""
+    import threading
+
+    heard: list[tuple[tuple[int, int, int], str]] = []
+    executor = LocalExecutor(workers, run_ahead=run_ahead)
+
+    def hear(event: tuple[int, int, int]) -> None:
+        heard.append((event, threading.current_thread().name))
+
+    assert list(executor.map(_reporting, [0, 1, 2, 3], on_progress=hear)) == [0, 1, 2, 3]
+    assert sorted(e[:2] for e, _ in heard) == [(x, k) for x in range(4) for k in range(3)]
+    assert {name for _, name in heard} == {threading.current_thread().name}
+    assert ({pid for (_, _, pid), _ in heard} == {os.getpid()}) == (workers == 1)
+    with pytest.raises(DecodeError) as raised:
+        list(executor.map(_reporting, [4, 5, 6, 7, 8]))
+    assert raised.value.where == ErrorContext("ep5", "v.mp4", "left_tactile", 0.5)
+    assert str(raised.value) == "episode ep5, stream left_tactile, file v.mp4, t=0.500s: bad packet"
+    assert not any(t.name == RUN_AHEAD_THREAD for t in threading.enumerate())
+
+
+def _slow_reporting(x: int) -> int:
+    import time
+
+    for _ in range(200 if x else 1):  # item 0 at once, the others 2 s each
+        report(x)
+        time.sleep(0.01)
+    return x
+
+
+def test_run_ahead_thread_abandons_its_task_when_the_caller_stops() -> None:
+    import threading
+    import time
+
+    it = LocalExecutor(1, run_ahead=True).map(_slow_reporting, [0, 1, 2])
+    assert next(it) == 0  # item 1 now runs ahead in the thread (2 s if left alone)
+    started = time.monotonic()
+    it.close()
+    assert time.monotonic() - started < 1.0
+    assert not any(t.name == RUN_AHEAD_THREAD for t in threading.enumerate())
 
 
 def test_closing_early_stops_the_map() -> None:

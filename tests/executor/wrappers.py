@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import os
 import signal
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
 from tacdata.executor import Executor
+from tacdata.executor.progress import ProgressSink
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -81,9 +82,11 @@ class Wrapped(Executor):
         self.inner, self.wrap, self.crash_after = inner, wrap, crash_after
         self.name = inner.name
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_progress: ProgressSink | None = None
+    ) -> Generator[R, None, None]:
         """The inner executor's results, possibly cut short."""
-        for i, result in enumerate(self.inner.map(self.wrap(fn), items)):
+        for i, result in enumerate(self.inner.map(self.wrap(fn), items, on_progress=on_progress)):
             if self.crash_after is not None and i == self.crash_after:
                 raise DriverCrashError(f"driver crashed after {i} episodes")
             yield result

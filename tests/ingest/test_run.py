@@ -43,7 +43,7 @@ def test_stop_keep_going_append_and_overwrite(plug_session: Path, tmp_path: Path
 
     result = ingest([good, bad], schema=schema, out=out, workers=1, keep_going=True)
     assert result.skipped == ["good ep"] and result.written == []
-    assert [f["episode"] for f in result.failed] == ["bad ep"]
+    assert [f.episode for f in result.failed] == ["bad ep"]
     report = json.loads(Path(result.error_report).read_text())
     assert report["failed"][0]["stream"] == "left_wrist_view"
     assert report["failed"][0]["error"] == "SourceError"
@@ -58,7 +58,7 @@ def test_stop_keep_going_append_and_overwrite(plug_session: Path, tmp_path: Path
         ingest([eps[2]], schema=schema, out=out, workers=1, view_features=True)
 
     result = ingest([eps[2]], schema=schema, out=out, workers=1, overwrite=True)
-    assert [w["source_id"] for w in result.written] == [eps[2].name]
+    assert [w.source_id for w in result.written] == [eps[2].name]
     assert _count(out) == 1
     meta = json.loads((out / "meta" / "tacdata.json").read_text())
     assert [e["source_id"] for e in meta["episodes"]] == [eps[2].name]
@@ -95,8 +95,10 @@ def test_stop_abandons_the_episode_staged_ahead(plug_session: Path, tmp_path: Pa
     out = tmp_path / "out"
     with pytest.raises(SourceError, match="a bad"):
         ingest(sorted(src.iterdir()), schema=default_schema(), out=out, workers=1)
-    assert not any(t.name == "tacdata-stage" for t in threading.enumerate())
+    from tacdata.executor.local import RUN_AHEAD_THREAD
+
+    assert not any(t.name == RUN_AHEAD_THREAD for t in threading.enumerate())
     assert not out.exists() or _count(out) == 0
     result = ingest(sorted(src.iterdir()), schema=default_schema(), out=out, workers=1, keep_going=True)
-    assert len(result.written) == 2 and [f["episode"] for f in result.failed] == ["a bad"]
+    assert len(result.written) == 2 and [f.episode for f in result.failed] == ["a bad"]
     assert _count(out) == 2
