@@ -239,15 +239,17 @@ def format_report(report: InspectReport) -> str:
         if f.topics:
             width = max(len(t.topic) for t in f.topics)
             twidth = max(len(t.msgtype) for t in f.topics)
+            ewidth = max(len("encoding"), *(len(t.encoding or "-") for t in f.topics))
             lines.append(
-                f"  {'topic':<{width}}  {'type':<{twidth}}  {'count':>6}  {'rate Hz':>8}  {'first s':>8}  "
-                f"{'last s':>8}  {'max gap s':>9}  stream"
+                f"  {'topic':<{width}}  {'type':<{twidth}}  {'encoding':<{ewidth}}  {'count':>6}  "
+                f"{'rate Hz':>8}  {'first s':>8}  {'last s':>8}  {'max gap s':>9}  stream"
             )
             for t in f.topics:
                 stream = " ".join(x for x in (t.stream, t.detail) if x) or "-"
                 lines.append(
-                    f"  {t.topic:<{width}}  {t.msgtype:<{twidth}}  {t.count:>6}  {_num(t.rate_hz, 2):>8}  "
-                    f"{_num(t.first_s, 3):>8}  {_num(t.last_s, 3):>8}  {_num(t.max_gap_s, 3):>9}  {stream}"
+                    f"  {t.topic:<{width}}  {t.msgtype:<{twidth}}  {t.encoding or '-':<{ewidth}}  "
+                    f"{t.count:>6}  {_num(t.rate_hz, 2):>8}  {_num(t.first_s, 3):>8}  "
+                    f"{_num(t.last_s, 3):>8}  {_num(t.max_gap_s, 3):>9}  {stream}"
                 )
         for t in f.topics:
             if t.stamp:

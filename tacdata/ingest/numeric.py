@@ -17,7 +17,11 @@ __all__ = ["Clock", "NumericEpisode", "read_numeric"]
 
 @dataclass(frozen=True)
 class Clock:
-    """Control ticks: ``times_ns`` (``None`` when the clock stream has no time column)."""
+    """Control ticks: ``times_ns`` (``None`` when the clock stream has no time column).
+
+    ``grid``: the ticks are not a table's rows (a fixed-rate grid or a camera's frames), so
+    every table is matched to them by time.
+    """
 
     n: int
     times_ns: np.ndarray | None
@@ -140,7 +144,8 @@ def _camera_clock(stream: StreamSpec, reader: EpisodeReader, tol: int, episode: 
         raise SourceError(
             "the clock stream has no frames (zero-length episode)", episode=episode, stream=stream.key
         )
-    return Clock(n=n, times_ns=times, tolerance_ns=tol, stream=stream.key)
+    # tables are sampled at the frame times, as on a fixed grid (``grid``: rows matched by time)
+    return Clock(n=n, times_ns=times, tolerance_ns=tol, stream=stream.key, grid=times is not None)
 
 
 def _rows_for_clock(

@@ -9,6 +9,8 @@ raises ``KeyError``). A file without its footer (recorder killed) is refused unl
 
 from __future__ import annotations
 
+import contextlib
+import io
 import struct
 from collections.abc import Callable, Collection, Iterator
 from functools import cached_property
@@ -324,12 +326,15 @@ class McapStore:
 
             factories = default_factories()
         for factory in factories:
+            printed = io.StringIO()
             try:
-                decoder = factory.decoder_for(channel.message_encoding, schema)
+                # mcap_ros2's vendored parser prints "Error with: ..." to stderr before raising
+                with contextlib.redirect_stderr(printed), contextlib.redirect_stdout(printed):
+                    decoder = factory.decoder_for(channel.message_encoding, schema)
             except Exception as exc:  # a factory that accepts but cannot parse the schema
                 raise DecodeError(
                     f"cannot build a decoder for {schema.name if schema else 'schemaless'} "
-                    f"({channel.message_encoding}): {exc}",
+                    f"({channel.message_encoding}): {_parse_problem(exc, printed.getvalue(), schema)}",
                     stream=channel.topic,
                     file=self._path,
                 ) from exc
@@ -356,3 +361,22 @@ def _summary_usable(summary: Any) -> bool:
     if not channels and not (stats is not None and stats.channel_count == 0):
         return False  # channels not repeated in the summary: only a linear read finds them
     return all(ch.schema_id == 0 or ch.schema_id in schemas for ch in channels.values())
+
+
+def _parse_problem(exc: Exception, printed: str, schema: Any) -> str:
+    """A sentence about why a schema did not parse (the parsers' own text can be just ``---``)."""
+    text = str(exc).strip()
+    line = printed.strip().splitlines()[-1] if printed.strip() else ""
+    if line.startswith("Error with:"):
+        text = f"line {line.split(None, 4)[-1]!r} is not a field" if len(line.split()) > 4 else text
+    elif len(text) < 8:
+        text = f"{type(exc).__name__}: {text!r}" if text else type(exc).__name__
+    definition = bytes(schema.data).decode("utf-8", "replace") if schema is not None else ""
+    lines = [ln.strip() for ln in definition.splitlines()]
+    if "---" in lines and "/msg/" not in (schema.name if schema is not None else ""):
+        text += (
+            "; the embedded definition is a service or action (request --- response), not the "
+            "message the topic carries, so these messages cannot be decoded"
+        )
+    encoding = schema.encoding if schema is not None else "no"
+    return f"its {encoding} definition does not parse ({text})"

@@ -7,6 +7,10 @@ may decline a connection (mcap's pattern); the first that accepts wins and is ca
 
 ROS 1 messages longer than their definition by a few bytes (RealSense bags append 4 bytes to
 every ``sensor_msgs/Image``) decode with the padding ignored and the defect recorded.
+
+ROS 2: an empty embedded definition is the correct definition of a field-less message
+(``test_msgs/msg/Empty``); an embedded definition that does not decode the messages (a stub
+``rcl_interfaces/msg/Log`` of one field) gives way to the standard definition, and that is noted.
 """
 
 from __future__ import annotations
@@ -47,12 +51,18 @@ def standard_typestore(ros_version: int) -> Any:
     return store
 
 
-def _own_typestore(connection: Any, typename: str) -> Any | None:
-    """A typestore from the connection's embedded definition, or ``None`` when it has none."""
+def _own_typestore(connection: Any, typename: str, *, ros_version: int = 1) -> Any | None:
+    """A typestore from the connection's embedded definition, or ``None`` when it has none.
+
+    A ROS 2 ``msg`` definition of zero bytes defines a message without fields; in ROS 1 an
+    empty definition means the recorder left it out.
+    """
     from rosbags.interfaces import MessageDefinitionFormat
 
     msgdef = connection.msgdef
-    if msgdef.format is MessageDefinitionFormat.NONE or not msgdef.data.strip():
+    if msgdef.format is MessageDefinitionFormat.NONE:
+        return None
+    if not msgdef.data.strip() and not (ros_version == 2 and msgdef.format is MessageDefinitionFormat.MSG):
         return None
     return _typestore_from(msgdef.format is MessageDefinitionFormat.MSG, msgdef.data, typename)
 
@@ -109,6 +119,10 @@ class Ros1Decoders:
 class Ros2Decoders:
     """Decoders of ROS 2 CDR connections (one typestore per connection)."""
 
+    def __init__(self) -> None:
+        #: Topic to the reason its embedded definition was replaced by the standard one.
+        self.fallbacks: dict[str, str] = {}
+
     def decoder_for(self, connection: Any) -> Callable[[bytes], Any] | None:
         """A decoder for a ROS 2 connection, or ``None`` when this is not a ROS 2 connection."""
         if type(connection.ext).__name__ != "ConnectionExtRosbag2":
@@ -117,20 +131,36 @@ class Ros2Decoders:
         if fmt != "cdr":
             raise DecodeError(f"serialization format {fmt!r} is not supported (only cdr)")
         typename = ros_type_name(connection.msgtype)
-        store = _typestore(connection, typename, ros_version=2)
+        stores = [_typestore(connection, typename, ros_version=2)]
+        standard = standard_typestore(2)
+        if stores[0] is not standard and typename in standard.fielddefs:
+            stores.append(standard)
 
         def decode(data: bytes) -> Any:
             try:
-                return store.deserialize_cdr(data, typename)
+                return stores[0].deserialize_cdr(data, typename)
             except Exception as exc:  # rosbags raises SerdeError, struct.error, ...
-                raise DecodeError(f"{connection.msgtype} message does not decode ({exc})") from exc
+                problem = str(exc).strip() or type(exc).__name__
+                if len(stores) > 1:
+                    try:
+                        message = stores[1].deserialize_cdr(data, typename)
+                    except Exception:  # the embedded definition's error is the one to report
+                        pass
+                    else:
+                        del stores[0]  # this connection decodes with the standard definition from now on
+                        self.fallbacks[connection.topic] = (
+                            f"its embedded {connection.msgtype} definition does not decode the messages "
+                            f"({problem}); the standard ROS 2 definition does and is used"
+                        )
+                        return message
+                raise DecodeError(f"{connection.msgtype} message does not decode ({problem})") from exc
 
         return decode
 
 
 def _typestore(connection: Any, typename: str, *, ros_version: int) -> Any:
     try:
-        store = _own_typestore(connection, typename)
+        store = _own_typestore(connection, typename, ros_version=ros_version)
     except Exception as exc:  # rosbags' parsers raise TypesysError and parser errors
         store = None
         reason = f"its embedded definition does not parse ({str(exc).splitlines()[0][:120]})"

@@ -46,7 +46,8 @@ class BagStore:
         self.ros_version = 1 if self._path.suffix == ROS1_SUFFIX else 2
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
         self._ros1 = Ros1Decoders()
-        self._factories = [self._ros1, Ros2Decoders()]
+        self._ros2 = Ros2Decoders()
+        self._factories = [self._ros1, self._ros2]
         with self._open() as reader:
             self._connections = [c._replace(owner=None) for c in reader.connections]
             self._start = _safe_int(lambda: reader.start_time)
@@ -203,7 +204,7 @@ class BagStore:
         return [
             f"{topic}: {n} trailing bytes after each message ignored (not part of its definition)"
             for topic, n in sorted(self._ros1.trailing.items())
-        ]
+        ] + [f"{topic}: {why}" for topic, why in sorted(self._ros2.fallbacks.items())]
 
     def describe(self) -> dict[str, Any]:
         """Format facts for ``tacdata inspect``."""
