@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tacdata.errors import DecodeError
 from tacdata.inspect import InspectReport, inspect_path
 from tacdata.sources import open_episodes
 from tests.conftest import EXTERNAL
@@ -114,7 +115,11 @@ def test_realsense_bag_padding_tolerated(external: Path) -> None:
     depth = "/device_0/sensor_0/Depth_0/image/data"
     frames = list(ep.iter_frames(color))
     assert len(frames) == 5 and frames[0].image.shape == (480, 640, 3)
-    assert len(list(ep.iter_frames(depth))) == 6
+    with pytest.raises(DecodeError, match=r"frame 0: 16-bit image \(mono16\) needs .*`depth_max`"):
+        next(ep.iter_frames(depth))
+    (scaled,) = open_episodes(path, {"depth_max": {depth: 4000}})
+    depths = [f.image for f in scaled.iter_frames(depth)]
+    assert len(depths) == 6 and 0 < int(np.median(depths[0])) < 255  # not the old near-black high byte
     times = ep.frame_times_ns(color)
     assert (
         np.all(np.diff(times) > 0) and times[0] > 1_700_000_000 * 10**9
