@@ -12,6 +12,7 @@ from tacdata.cli.common import EXIT_USAGE, fail, progress_bar
 from tacdata.errors import TacdataError
 
 _VIDEO_CHOICES = ("auto", "stream", "asset", "image")
+_HEVC_CHOICES = ("auto", "keep", "av1")
 
 
 def view(
@@ -47,6 +48,20 @@ def view(
             "datasets use their own).",
         ),
     ] = None,
+    hevc: Annotated[
+        str,
+        typer.Option(
+            help="HEVC videos: keep (the native viewer plays them), av1 (re-encode for web viewers; "
+            "most browsers cannot decode HEVC) or auto (av1 with --serve, else keep). (auto)"
+        ),
+    ] = "auto",
+    plot_window: Annotated[
+        float | None,
+        typer.Option(
+            help="Seconds of every plot shown around the time cursor (default: the whole episode).",
+            min=0.1,
+        ),
+    ] = None,
     grpc_port: Annotated[int, typer.Option(help="gRPC port of the spawned or served viewer.")] = 9876,
     web_port: Annotated[int, typer.Option(help="Web viewer port (--serve).")] = 9090,
 ) -> None:
@@ -62,6 +77,8 @@ def view(
         raise typer.BadParameter("choose one of --save and --serve")
     if video not in _VIDEO_CHOICES:
         raise typer.BadParameter(f"--video must be one of {', '.join(_VIDEO_CHOICES)}, got {video!r}")
+    if hevc not in _HEVC_CHOICES:
+        raise typer.BadParameter(f"--hevc must be one of {', '.join(_HEVC_CHOICES)}, got {hevc!r}")
     prefer = None if video == "auto" else VideoMethod(video)
     episodes = list(episode) if episode else None
     try:
@@ -83,6 +100,8 @@ def view(
                 grpc_port=grpc_port,
                 web_port=web_port,
                 progress=lambda _: bar.update(1),
+                hevc=hevc,
+                plot_window=plot_window,
             )
     except TacdataError as exc:
         fail(exc, EXIT_USAGE)

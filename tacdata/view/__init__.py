@@ -2,7 +2,7 @@
 
 from tacdata.view.blueprint import build_blueprint
 from tacdata.view.episode import EpisodeLog
-from tacdata.view.log import APPLICATION_ID, is_dataset, view
+from tacdata.view.log import APPLICATION_ID, HevcMode, is_dataset, view
 from tacdata.view.raw import log_raw_episode
 from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP, SampleTimes
 from tacdata.view.video import Segment, VideoLog, VideoMethod, log_video
@@ -12,6 +12,7 @@ __all__ = [
     "FRAME_INDEX",
     "TIMESTAMP",
     "EpisodeLog",
+    "HevcMode",
     "SampleTimes",
     "Segment",
     "VideoLog",

@@ -98,9 +98,11 @@ def plot_views(
     trace = []
     side = []
     groups = log.plot_groups()
+    shares = {g: _TRACE_SHARES[g] for g in groups if g in TRACE_GROUPS}
     for group in groups:
         if group in TRACE_GROUPS:
-            trace.append(_plot_view(log, f"{PLOTS}/{group}", _TITLES[group], ranges, _TRACE_PX * 0.33))
+            height = _TRACE_PX * shares[group] / sum(shares.values())
+            trace.append(_plot_view(log, f"{PLOTS}/{group}", _TITLES[group], ranges, height))
             continue
         for entity in log.series:
             if entity.startswith(f"{PLOTS}/{group}/"):

@@ -168,9 +168,18 @@ class DatasetSource:
         return f"{TACTILE if kind == 'tactile' else VISUAL}/{name}"
 
     def log_episode(
-        self, rec: rr.RecordingStream, index: int, *, prefer: VideoMethod | None = None, phases: bool = True
+        self,
+        rec: rr.RecordingStream,
+        index: int,
+        *,
+        prefer: VideoMethod | None = None,
+        phases: bool = True,
+        hevc_to_av1: bool = False,
     ) -> EpisodeLog:
-        """Log one episode's videos, numeric features, documents and (optionally) phases."""
+        """Log one episode's videos, numeric features, documents and (optionally) phases.
+
+        ``hevc_to_av1`` re-encodes HEVC videos (copied tactile streams) to AV1.
+        """
         row = self._row(index)
         data = self.frames(index)
         n = data.height
@@ -194,6 +203,7 @@ class DatasetSource:
                 clock,
                 segment=Segment(start_s=where.start_s, frames=n),
                 prefer=prefer,
+                hevc_to_av1=hevc_to_av1,
                 episode=log.episode,
                 stream=key,
             )

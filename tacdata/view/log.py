@@ -7,8 +7,10 @@ so the viewer lists episodes side by side; all share the default blueprint.
 from __future__ import annotations
 
 import contextlib
+import enum
 import time
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -25,7 +27,7 @@ if TYPE_CHECKING:
     from tacdata.sources.base import EpisodeReader
     from tacdata.view.dataset import DatasetSource
 
-__all__ = ["APPLICATION_ID", "is_dataset", "view"]
+__all__ = ["APPLICATION_ID", "HevcMode", "is_dataset", "view"]
 
 APPLICATION_ID = "tacdata"
 _DEFAULT_GRPC_PORT = 9876
@@ -49,6 +51,8 @@ def view(
     grpc_port: int = _DEFAULT_GRPC_PORT,
     web_port: int | None = None,
     progress: Callable[[EpisodeLog], None] | None = None,
+    hevc: HevcMode | str = "auto",
+    plot_window: float | None = None,
 ) -> list[EpisodeLog]:
     """Log the chosen episodes of ``source`` to an ``.rrd`` file, a served viewer or a spawned one.
 
@@ -68,6 +72,11 @@ def view(
         grpc_port: Port of the spawned or served gRPC server.
         web_port: Port of the web viewer (``serve`` only; rerun's default when ``None``).
         progress: Called after each episode is logged.
+        hevc: ``keep`` logs HEVC videos as they are (the native viewer plays them), ``av1``
+            re-encodes them to AV1 for web viewers (most browsers cannot decode HEVC),
+            ``auto`` is ``av1`` with ``serve`` and ``keep`` otherwise. Where HEVC is kept for
+            a file or a web viewer, the episode's notes say so.
+        plot_window: Seconds of every plot around the time cursor; ``None``: the episode.
 
     Raises:
         TacdataError: More than one of ``save``, ``serve``, ``spawn`` was given, or an episode
@@ -79,17 +88,21 @@ def view(
     if not source.exists():
         raise SourceError(f"source {source} does not exist; check the path", file=source)
     wanted = list(episodes) if episodes is not None else [0]
+    mode = HevcMode(hevc)
+    to_av1 = mode is HevcMode.AV1 or (mode is HevcMode.AUTO and serve)
+    options = _Options(prefer=prefer, phases=phases, schema=schema, hevc_to_av1=to_av1)
+    loggers = list(_episode_loggers(source, wanted, options))  # bad input fails before any output
     sink = _Sink(save=save, serve=serve, grpc_port=grpc_port, web_port=web_port)
     logs: list[EpisodeLog] = []
     with sink:
-        for episode_id, log_one in _episode_loggers(
-            source, wanted, prefer=prefer, phases=phases, schema=schema
-        ):
+        for episode_id, log_one in loggers:
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{source.name}/{episode_id}")
             sink.attach(rec)
             rec.send_recording_name(episode_id)
             log, layout = log_one(rec)
-            rec.send_blueprint(build_blueprint(log, layout=layout))
+            if not to_av1 and (save is not None or serve):
+                _note_hevc(log, serve=serve)
+            rec.send_blueprint(build_blueprint(log, layout=layout, plot_window=plot_window))
             rec.flush()
             sink.detach(rec)
             logs.append(log)
@@ -98,9 +111,37 @@ def view(
     return logs
 
 
-def _episode_loggers(
-    source: Path, wanted: list[int], *, prefer: VideoMethod | None, phases: bool, schema: RigSchema | None
-) -> Iterator[tuple[str, _Logger]]:
+class HevcMode(enum.StrEnum):
+    """What ``view`` does with HEVC videos (see ``view``'s ``hevc``)."""
+
+    AUTO = "auto"
+    KEEP = "keep"
+    AV1 = "av1"
+
+
+@dataclass(frozen=True)
+class _Options:
+    """How each episode is logged."""
+
+    prefer: VideoMethod | None
+    phases: bool
+    schema: RigSchema | None
+    hevc_to_av1: bool
+
+
+def _note_hevc(log: EpisodeLog, *, serve: bool) -> None:
+    """Say where the HEVC videos kept in a file or served to a browser do not play."""
+    hevc = [v.entity for v in log.videos if v.codec == "hevc" and v.method is not VideoMethod.AV1]
+    if not hevc:
+        return
+    where = "this web viewer" if serve else "a web viewer"
+    log.notes.append(
+        f"HEVC videos ({', '.join(hevc)}): the native viewer plays them (tacdata open); {where} in "
+        "most browsers cannot decode HEVC: log them re-encoded with --hevc av1"
+    )
+
+
+def _episode_loggers(source: Path, wanted: list[int], options: _Options) -> Iterator[tuple[str, _Logger]]:
     """``(episode id, log function)`` for each wanted episode of a raw session or dataset."""
     if is_dataset(source):
         from tacdata.view.dataset import DatasetSource
@@ -109,14 +150,14 @@ def _episode_loggers(
         for index in wanted:
             ds.check_index(index)
         for index in wanted:
-            yield ds.episode_id(index), _bind_dataset(ds, index, prefer, phases)
+            yield ds.episode_id(index), _bind_dataset(ds, index, options)
         return
     from tacdata.schema import default_schema
     from tacdata.sources import open_episodes
 
     # The schema's reader options (time sources, episode marker) place every stream exactly
     # as ingest does.
-    schema = schema or default_schema()
+    schema = options.schema or default_schema()
     readers = list(open_episodes(source, schema=schema))
     for index in wanted:
         if not 0 <= index < len(readers):
@@ -127,20 +168,20 @@ def _episode_loggers(
             )
     for index in wanted:
         reader = readers[index]
-        yield reader.episode_id, _bind_raw(reader, prefer, phases, schema)
+        yield reader.episode_id, _bind_raw(reader, options, schema)
 
 
 _Logger = Callable[[rr.RecordingStream], tuple[EpisodeLog, "CanvasLayout | None"]]
 
 
-def _bind_raw(
-    reader: EpisodeReader, prefer: VideoMethod | None, phases: bool, schema: RigSchema | None
-) -> _Logger:
+def _bind_raw(reader: EpisodeReader, options: _Options, schema: RigSchema) -> _Logger:
     from tacdata.view.raw import log_raw_episode
 
     def run(rec: rr.RecordingStream) -> tuple[EpisodeLog, CanvasLayout | None]:
-        log = log_raw_episode(rec, reader, schema=schema, prefer=prefer)
-        if phases:
+        log = log_raw_episode(
+            rec, reader, schema=schema, prefer=options.prefer, hevc_to_av1=options.hevc_to_av1
+        )
+        if options.phases:
             from tacdata.view.phases import log_phases
 
             log_phases(rec, reader, log, schema=schema)
@@ -149,9 +190,11 @@ def _bind_raw(
     return run
 
 
-def _bind_dataset(ds: DatasetSource, index: int, prefer: VideoMethod | None, phases: bool) -> _Logger:
+def _bind_dataset(ds: DatasetSource, index: int, options: _Options) -> _Logger:
     def run(rec: rr.RecordingStream) -> tuple[EpisodeLog, CanvasLayout | None]:
-        log = ds.log_episode(rec, index, prefer=prefer, phases=phases)
+        log = ds.log_episode(
+            rec, index, prefer=options.prefer, phases=options.phases, hevc_to_av1=options.hevc_to_av1
+        )
         return log, ds.layout
 
     return run

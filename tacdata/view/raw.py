@@ -34,6 +34,7 @@ def log_raw_episode(
     *,
     schema: RigSchema | None = None,
     prefer: VideoMethod | None = None,
+    hevc_to_av1: bool = False,
 ) -> EpisodeLog:
     """Log every stream of ``reader`` on ``rec`` and return what was logged.
 
@@ -43,6 +44,7 @@ def log_raw_episode(
         schema: The rig schema: which table is the control clock, the gripper, the features
             to plot and the view names (default: the shipped Flexiv + InTac folder schema).
         prefer: Force a video method where possible.
+        hevc_to_av1: Re-encode HEVC videos (files and message packets) to AV1.
     """
     schema = schema or default_schema()
     meta = reader.metadata()
@@ -63,7 +65,7 @@ def log_raw_episode(
             continue
         root = TACTILE if info.kind is StreamKind.TACTILE else VISUAL
         entity = f"{root}/{names.get(info.name, info.name.strip('/'))}"
-        video, row = _log_stream(rec, reader, info, entity, control_ns, t0, fps, prefer)
+        video, row = _log_stream(rec, reader, info, entity, control_ns, t0, fps, prefer, hevc_to_av1)
         log.videos.append(video)
         rows.append(row)
         if video.samples != video.frames_in_file:
@@ -133,6 +135,7 @@ def _log_stream(
     t0: int,
     fps: float,
     prefer: VideoMethod | None,
+    hevc_to_av1: bool,
 ) -> tuple[VideoLog, list[str]]:
     frame_ns = reader.frame_times_ns(info.name)
     path = Path(info.path)
@@ -147,10 +150,17 @@ def _log_stream(
         times = SampleTimes(nearest_ticks(control_ns, frame_ns), frame_ns.astype(np.int64) - t0)
     if path.suffix.lower() in _VIDEO_SUFFIXES and path.is_file():
         video = log_video(
-            rec, entity, path, times, prefer=prefer, episode=reader.episode_id, stream=info.name
+            rec,
+            entity,
+            path,
+            times,
+            prefer=prefer,
+            episode=reader.episode_id,
+            stream=info.name,
+            hevc_to_av1=hevc_to_av1,
         )
     else:  # packets from the reader (MCAP, bags), or frames decoded through it
-        video = _log_from_reader(rec, reader, info, entity, times, prefer)
+        video = _log_from_reader(rec, reader, info, entity, times, prefer, hevc_to_av1)
     return video, _alignment_row(info.name, video, times, frame_ns, control_ns, t0)
 
 
@@ -161,8 +171,12 @@ def _log_from_reader(
     entity: str,
     times: SampleTimes,
     prefer: VideoMethod | None,
+    hevc_to_av1: bool,
 ) -> VideoLog:
-    """Video packets where the reader has them (``iter_packets``, H.264/H.265), else decoded frames."""
+    """Video packets where the reader has them (``iter_packets``, H.264/H.265), else decoded frames.
+
+    HEVC packets with ``hevc_to_av1`` are decoded through the reader and re-encoded to AV1.
+    """
     packets = getattr(reader, "iter_packets", None)
     if packets is not None and prefer in (None, VideoMethod.STREAM):
         stream = iter(packets(info.name))
@@ -172,6 +186,11 @@ def _log_from_reader(
             first = None
         except StopIteration:
             return VideoLog(entity, VideoMethod.STREAM, info.codec or "?", 0, 0)
+        if first is not None and first.codec == "hevc" and hevc_to_av1:
+            from tacdata.view.reencode import log_av1
+
+            n = log_av1(rec, entity, (f.image for f in reader.iter_frames(info.name)), times)
+            return VideoLog(entity, VideoMethod.AV1, first.codec, n, info.frames or n)
         if first is not None:
             samples = (p.data for p in itertools.chain([first], stream))
             n = log_packets(rec, entity, first.codec, samples, times)

@@ -50,6 +50,7 @@ class VideoMethod(enum.StrEnum):
     STREAM = "stream"  # rr.VideoStream: the stored packets, Annex B, no re-encode
     ASSET = "asset"  # rr.AssetVideo (MP4 bytes) + rr.VideoFrameReference per frame
     IMAGE = "image"  # decoded frames as JPEG images (last resort)
+    AV1 = "av1"  # HEVC re-encoded to AV1 (rr.AssetVideo), for viewers without HEVC
 
 
 @dataclass(frozen=True)
@@ -94,17 +95,25 @@ def log_video(
     prefer: VideoMethod | None = None,
     episode: str | None = None,
     stream: str | None = None,
+    hevc_to_av1: bool = False,
 ) -> VideoLog:
     """Log one video (or one episode's segment of a shared file) on ``entity``.
 
     Frame ``k`` in presentation order goes to ``times[k]``; when the video and ``times``
     disagree in length only the common prefix is logged (``VideoLog`` reports both).
+    ``hevc_to_av1`` re-encodes an HEVC video to AV1 (for web viewers without HEVC).
     """
     scan = scan_video(path, segment=segment, episode=episode, stream=stream)
     method = choose_method(scan, prefer)
+    if hevc_to_av1 and scan.codec == "hevc" and method is not VideoMethod.IMAGE:
+        method = VideoMethod.AV1
     n = min(scan.frames, len(times))
     times = times.head(n)
-    if method is VideoMethod.STREAM:
+    if method is VideoMethod.AV1:
+        from tacdata.view.reencode import log_av1
+
+        n = log_av1(rec, entity, _decoded_images(scan, episode=episode, stream=stream), times)
+    elif method is VideoMethod.STREAM:
         _log_stream(rec, entity, scan, times, episode=episode, stream=stream)
     elif method is VideoMethod.ASSET:
         _log_asset(rec, entity, scan, times, whole=segment is None, episode=episode, stream=stream)

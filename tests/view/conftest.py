@@ -89,3 +89,13 @@ def view_dataset(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -
         workers=2,
     )
     return Dataset(out, readers)
+
+
+@pytest.fixture(scope="session")
+def mcap_episode(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The plug session exported to MCAP (HEVC tactile packets, mixed image messages): episode 0."""
+    from tacdata.synth.export_mcap import export_mcap
+
+    out = tmp_path_factory.mktemp("view mcap")
+    files = export_mcap(plug_session, out, images="mixed")
+    return files[0]

@@ -6,22 +6,12 @@ from pathlib import Path
 
 import av
 import numpy as np
-import pytest
 
 from tacdata.schema import load_schema
 from tacdata.sources import open_episodes
 from tacdata.view import VideoMethod, view
 
 from .conftest import REPO, blobs, read_column, scalars
-
-
-@pytest.fixture(scope="module")
-def mcap_episode(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from tacdata.synth.export_mcap import export_mcap
-
-    out = tmp_path_factory.mktemp("view mcap")
-    files = export_mcap(plug_session, out, images="mixed")
-    return files[0]
 
 
 def test_mcap_episode_logs_packets_and_images(mcap_episode: Path, tmp_path: Path) -> None:

@@ -231,7 +231,7 @@ def _phase_rows(image: np.ndarray) -> dict[str, tuple[int, int, int]]:
     below = image[TOP:, : int(WIDTH * 0.62)].astype(np.int16)
     found = {}
     for label, color in PHASE_COLORS.items():
-        mask = (np.abs(below - np.asarray(color, dtype=np.int16)).max(axis=2) <= 14)
+        mask = np.abs(below - np.asarray(color, dtype=np.int16)).max(axis=2) <= 14
         counts = mask.sum(axis=1)
         row = int(counts.argmax())
         if counts[row] < 20:
@@ -264,6 +264,4 @@ def _assert_phase_strip_spans_the_episode(shot: Shot, rrd: Path, frames: int) ->
         f"the phase strip's {frames} frames span {span:.0f} px of a ~{WIDTH * 0.6:.0f} px plot: "
         f"its time axis does not show the episode; see {shot.path}"
     )
-    assert residual < 0.02 * span, (
-        f"phase runs are {residual:.0f} px off a linear time axis; see {shot.path}"
-    )
+    assert residual < 0.02 * span, f"phase runs are {residual:.0f} px off a linear time axis; see {shot.path}"
