@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, EXIT_USAGE
+from tacdata.cli.common import EXIT_FAILED, EXIT_USAGE, fail
 
 
 def check(
@@ -19,7 +19,7 @@ def check(
         bool, typer.Option(help="Also open it with LeRobotDataset and decode boundaries.")
     ] = True,
 ) -> None:
-    """Check counts, timestamps, decoded frames per episode, stats and canvas layout (exit 0 ok, 1 not).
+    """Check counts, timestamps, decoded frames, stats and canvas layout (exit 0 ok, 1 not, 2 no dataset).
 
     Example: tacdata check datasets/plug
     """
@@ -27,7 +27,13 @@ def check(
         typer.secho(f"error: dataset folder {dataset} does not exist", err=True, fg=typer.colors.RED)
         raise typer.Exit(EXIT_USAGE)
     from tacdata.dataset import check_dataset
+    from tacdata.dataset.meta import read_meta
+    from tacdata.errors import TacdataError
 
+    try:  # not a LeRobot dataset at all: bad input (exit 2), as `info` and `view` say
+        read_meta(dataset)
+    except TacdataError as exc:
+        fail(exc)
     report = check_dataset(dataset, decode=not fast, load=load)
     typer.echo(json.dumps(report.to_dict(), indent=1) if as_json else report.to_text())
     if not report.ok:

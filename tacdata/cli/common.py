@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "EXIT_FAILED",
+    "EXIT_INTERNAL",
     "EXIT_USAGE",
     "AddressOption",
     "ExecutorOption",
@@ -25,6 +26,7 @@ __all__ = [
 
 EXIT_FAILED = 1  # the work ran and found problems
 EXIT_USAGE = 2  # bad usage or input stopped the run
+EXIT_INTERNAL = 3  # an unexpected internal error (a bug): one line and a saved traceback
 
 
 def fail(exc: TacdataError, code: int = EXIT_USAGE) -> NoReturn:

@@ -1,16 +1,62 @@
 """Entry point of the ``tacdata`` command; each command group lives in its own module.
 
 Exit codes: 0 success, 1 the work ran but found problems (bad episodes, failed checks),
-2 bad usage or input that stopped the run.
+2 bad usage or input that stopped the run, 3 an unexpected internal error (a one-line
+message and the path of the saved traceback, never a Python traceback on the terminal).
 """
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
 import typer
 
 from tacdata.cli import synth
+from tacdata.cli.common import EXIT_INTERNAL, EXIT_USAGE
+from tacdata.errors import TacdataError
 
-app = typer.Typer(
+#: Where tracebacks of internal errors are saved (``TACDATA_TRACEBACK_DIR`` overrides).
+TRACEBACK_DIR_ENV = "TACDATA_TRACEBACK_DIR"
+
+
+def save_traceback(exc: BaseException) -> Path:
+    """Write ``exc``'s traceback (with the command line) to a file and return its path."""
+    folder = Path(os.environ.get(TRACEBACK_DIR_ENV) or Path(tempfile.gettempdir()) / "tacdata-tracebacks")
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+    text = "".join(traceback.format_exception(exc))
+    path.write_text(f"command: {' '.join(sys.argv)}\n\n{text}", encoding="utf-8")
+    return path
+
+
+class _App(typer.Typer):
+    """The ``tacdata`` app: an exception no command handled ends with a line, not a traceback."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return super().__call__(*args, **kwargs)
+        except TacdataError as exc:  # a library error a command forgot to catch: still bad input
+            typer.secho(f"error: {exc}", err=True, fg=typer.colors.RED)
+            sys.exit(EXIT_USAGE)
+        except Exception as exc:
+            path = save_traceback(exc)
+            first = (str(exc).strip().splitlines() or [""])[0][:200]
+            typer.secho(
+                f"internal error: {type(exc).__name__}: {first} (a bug in tacdata; traceback saved to "
+                f"{path}, please attach it to a report)",
+                err=True,
+                fg=typer.colors.RED,
+            )
+            sys.exit(EXIT_INTERNAL)
+
+
+app = _App(
     name="tacdata",
     help=(
         "Teleop recordings with vision-based tactile sensors -> LeRobot v3.0 visuo-tactile "

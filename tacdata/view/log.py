@@ -159,6 +159,12 @@ def _episode_loggers(source: Path, wanted: list[int], options: _Options) -> Iter
     # as ingest does.
     schema = options.schema or default_schema()
     readers = list(open_episodes(source, schema=schema))
+    if not readers:
+        raise SourceError(
+            "no episodes found: not a LeRobot dataset (no meta/info.json) and no raw recording "
+            "tacdata reads (episode folders, MCAP, ROS bags)",
+            file=source,
+        )
     for index in wanted:
         if not 0 <= index < len(readers):
             raise SourceError(
