@@ -23,6 +23,7 @@ import numpy as np
 from tacdata.align import StreamAlignment, align_frames
 from tacdata.canvas import compose
 from tacdata.errors import SourceError, TacdataError
+from tacdata.faults import fault_point
 from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
 from tacdata.ingest.frames import FrameCursor
 from tacdata.ingest.numeric import read_numeric
@@ -156,6 +157,7 @@ def stage_episode(
     Raises:
         TacdataError: Any problem with the episode, with its id attached.
     """
+    fault_point("ingest.stage")
     episode = reader.episode_id
     keep_freed_memory()  # per-frame buffers reused, not re-faulted from the kernel
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole config at info level

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tacdata.errors import DatasetError, SourceError, TacdataError
+from tacdata.faults import fault_point
 from tacdata.executor import Executor, LocalExecutor
 from tacdata.ingest.episode import STAGED_FILE, StagedEpisode, plan_video_features
 from tacdata.ingest.events import EpisodeStatus, ProgressEvent
@@ -27,8 +28,9 @@ from tacdata.ingest.options import IngestOptions, VideoFeature
 from tacdata.ingest.provenance import source_provenance
 from tacdata.ingest.result import IngestResult, WrittenEpisode
 from tacdata.ingest.stage import StageJob, stage_job
-from tacdata.ingest.txn import Transaction, output_lock, sidecar
+from tacdata.ingest.txn import Transaction, sidecar
 from tacdata.ingest.writer import DatasetWriter, read_tacdata_meta
+from tacdata.lock import dataset_lock, resolve_output
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
 from tacdata.sources.registry import open_episodes
@@ -67,13 +69,14 @@ def ingest(
     """
     opts = replace(options or IngestOptions(), **overrides)
     schema = _effective_schema(schema, opts)
-    out = Path(out)
+    out = resolve_output(Path(out))
     started = time.monotonic()
     readers = _discover(sources, schema)
     videos = plan_video_features(schema, opts)
-    report_path = Path(error_report) if error_report else out.with_name(out.name + ".errors.json")
+    report_path = _report_path(error_report, out)
     emit = progress or (lambda e: None)
-    with output_lock(out):
+    with dataset_lock(out):
+        fault_point("ingest.locked")
         Transaction.recover(out)
         fresh = _check_output(out, opts)
         if not fresh:
@@ -97,7 +100,9 @@ def ingest(
                     outcome = _on_shared_filesystem(got, job)
                     source_id = job.reader.episode_id
                     if isinstance(outcome, StagedEpisode):
+                        fault_point("ingest.staged")
                         index = session.append(outcome)
+                        fault_point("ingest.appended")
                         written.append(WrittenEpisode(index, source_id, outcome.length, outcome.timings))
                         warnings += [f"{source_id}: {w}" for w in outcome.warnings]
                         emit(ProgressEvent.episode(source_id, EpisodeStatus.DONE, frames=outcome.length))
@@ -108,13 +113,19 @@ def ingest(
                         first_error = outcome
                         break
             session.commit()
+        except OSError as exc:
+            session.abort()
+            raise DatasetError(
+                f"cannot write {out} ({exc.strerror or exc}); nothing of this run was committed since its "
+                "last commit, and a rerun resumes",
+                file=exc.filename or out,
+            ) from exc
         except BaseException:
             session.abort()
             raise
+        fault_point("ingest.committed")
         shutil.rmtree(staging, ignore_errors=True)  # committed or useless now; kept only on a crash
-    report = None
-    if failed:
-        report = _write_report(report_path, out, written, skipped, failed)
+        report = _update_report(report_path, out, written, skipped, failed)
     if first_error is not None:
         raise first_error
     return IngestResult(
@@ -158,6 +169,7 @@ class _Session:
         if self.writer is None or self.txn is None:
             return
         self.writer.finalize()
+        fault_point("ingest.commit")
         self.txn.commit()
         self.fresh = False
         self.writer = None
@@ -302,17 +314,39 @@ def _plan(
     return jobs, skipped, failed
 
 
-def _write_report(
+def _report_path(error_report: Path | None, out: Path) -> Path:
+    """Where the JSON error report goes (default ``<out>.errors.json``); checked before any work."""
+    path = Path(error_report) if error_report else out.with_name(out.name + ".errors.json")
+    if path.is_dir():
+        raise DatasetError(
+            f"error report {path} is a folder; name a file, e.g. {path / 'errors.json'}", file=path
+        )
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise DatasetError(f"cannot write the error report {path}: {parent} is a file", file=path)
+            break
+    return path
+
+
+def _update_report(
     path: Path, out: Path, written: list[WrittenEpisode], skipped: list[str], failed: list[TacdataError]
-) -> Path:
+) -> Path | None:
+    """Write the report of a run with failures; a clean run removes a stale one (it described the past)."""
+    if not failed:
+        path.unlink(missing_ok=True)
+        return None
     data = {
         "dataset": str(out),
         "written": len(written),
         "skipped": len(skipped),
         "failed": [error.as_dict() for error in failed],
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(data, indent=1))
+        tmp.replace(path)
+    except OSError as exc:
+        raise DatasetError(f"cannot write the error report {path} ({exc.strerror})", file=path) from exc
     return path

@@ -11,19 +11,16 @@ renames with recovery on the next run. At every instant the output is a complete
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import ctypes.util
 import errno
-import fcntl
 import os
 import shutil
-from collections.abc import Iterator
 from pathlib import Path
 
 from tacdata.errors import DatasetError
 
-__all__ = ["Transaction", "exchange", "output_lock", "sidecar"]
+__all__ = ["Transaction", "exchange", "sidecar"]
 
 #: Dataset subfolders whose files LeRobot never rewrites once written (safe to hard-link).
 _IMMUTABLE = ("data", "videos", "meta/episodes")
@@ -34,29 +31,6 @@ _AT_FDCWD = -100
 def sidecar(out: Path, what: str) -> Path:
     """A hidden path beside ``out`` (same filesystem), e.g. ``.name.tacdata-txn``."""
     return out.parent / f".{out.name}.tacdata-{what}"
-
-
-@contextlib.contextmanager
-def output_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out`` for the duration of a run.
-
-    Raises:
-        DatasetError: Another process holds it.
-    """
-    out.parent.mkdir(parents=True, exist_ok=True)
-    path = sidecar(out, "lock")
-    with path.open("a+") as fh:
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            raise DatasetError(
-                f"another tacdata process is writing {out} (lock {path}); wait for it or stop it",
-                file=out,
-            ) from exc
-        try:
-            yield
-        finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
 def _renameat2() -> object | None:
