@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from tacdata.errors import DatasetError, SourceError, TacdataError
-from tacdata.faults import fault_point
 from tacdata.executor import Executor, LocalExecutor
+from tacdata.faults import fault_point
 from tacdata.ingest.episode import STAGED_FILE, StagedEpisode, plan_video_features
 from tacdata.ingest.events import EpisodeStatus, ProgressEvent
 from tacdata.ingest.options import IngestOptions, VideoFeature
