@@ -41,8 +41,8 @@ def _resume_equals(raw: Path, out: Path, reference: Path) -> None:
     got_stats, want_stats = _flat(got.pop("stats")), _flat(want.pop("stats"))  # type: ignore[arg-type]
     assert got == want
     assert got_stats.keys() == want_stats.keys()
-    for key, value in want_stats.items():  # aggregated per commit: equal up to rounding
-        np.testing.assert_allclose(got_stats[key], value, rtol=1e-9, atol=1e-12, err_msg=key)
+    for key, value in want_stats.items():  # float32 columns aggregated per commit: equal up to rounding
+        np.testing.assert_allclose(got_stats[key], value, rtol=1e-6, atol=1e-9, err_msg=key)
     for what in ("staging", "txn", "old"):
         assert not sidecar(out, what).exists(), what
     assert not lock_path(out).exists()
