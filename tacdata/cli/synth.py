@@ -38,6 +38,27 @@ def synth(
     ] = True,
     operators: Annotated[int, typer.Option(help="Spread episodes over this many operator folders.")] = 1,
     workers: Annotated[int, typer.Option(help="Episodes recorded in parallel.")] = 1,
+    tactile_delay: Annotated[
+        str | None,
+        typer.Option(
+            help="Delay the tactile content behind the gripper by N frames per episode, a comma list "
+            "cycled over the recorded episodes, e.g. 0,3,6,10 (default: none; truth in ground_truth.json)."
+        ),
+    ] = None,
+    delay_view: Annotated[
+        list[str],
+        typer.Option(
+            help="Tactile view that --tactile-delay delays, repeatable (default: every tactile view)."
+        ),
+    ] = [],  # noqa: B006
+    fault: Annotated[
+        list[str],
+        typer.Option(
+            help="Break a tactile view: KIND:VIEW:EPISODE[:START_S[:DURATION_S]], KIND frozen (the frame "
+            "repeats for DURATION_S, default 2) or dead (one constant image), EPISODE the recording "
+            "index; repeatable."
+        ),
+    ] = [],  # noqa: B006
     export: Annotated[
         list[str],
         typer.Option(
@@ -56,6 +77,7 @@ def synth(
     frames. Example: tacdata synth raw --task plug --task fruit --episodes 4 --seed 0
     """
     from tacdata.synth import PRESETS, SynthConfig, record_session
+    from tacdata.synth.faults import parse_fault
 
     unknown = [f for f in export if f not in EXPORT_FORMATS]
     if unknown:
@@ -78,6 +100,9 @@ def synth(
             drop_rate=drop_rate,
             second_third_view=second_third_view,
             operators=operators,
+            tactile_delay_frames=_delays(tactile_delay),
+            tactile_delay_views=tuple(delay_view),
+            tactile_faults=tuple(parse_fault(f) for f in fault),
         )
         with progress_bar(total=len(tasks) * episodes, desc="synth", unit="ep") as bar:
             truths = record_session(out, config, workers=workers, progress=lambda t: bar.update(1))
@@ -120,6 +145,15 @@ EXPORT_FORMATS: dict[str, Callable[[Path, Path], object]] = {
     "rosbag2": _export_bag(2),
     "rosbag2-mcap": _export_bag(2, "mcap"),
 }
+
+
+def _delays(text: str | None) -> tuple[int, ...]:
+    if not text:
+        return ()
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise typer.BadParameter(f"--tactile-delay expects frames such as 0,3,6,10, got {text!r}") from None
 
 
 def _size(text: str) -> tuple[int, int]:

@@ -1,7 +1,8 @@
 """Tactile activity ``c_t`` and keyframe drops, reduced from frames as they are decoded.
 
-Only the last ``lag`` images of a view are ever held, so memory does not grow with episode
-length; what is kept per frame is one float and one keyframe flag per view.
+Only the last ``max(lags)`` images of a view are ever held, so memory does not grow with
+episode length; what is kept per frame is one float per lag, one keyframe flag and one
+timestamp per view. Several lags come from the same decode (``--lag 1,5``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 from tacdata.errors import DecodeError, SourceError
 from tacdata.sources.base import Frame
 
-__all__ = ["Activity", "ViewActivity", "combine_views", "frame_difference", "view_activity"]
+__all__ = ["Activity", "ViewActivity", "combine_views", "frame_difference", "is_intra_only", "view_activity"]
 
 
 @dataclass(frozen=True)
@@ -25,23 +26,30 @@ class ViewActivity:
 
     Attributes:
         stream: The view's stream name.
-        diff: ``(F,)`` float64 ``d_t = mean |I_t - I_{t-k}|`` over pixels and channels (8-bit
-            units), NaN for ``t < k``.
+        diffs: Lag ``k`` to ``(F,)`` float64 ``d_t = mean |I_t - I_{t-k}|`` over pixels and
+            channels (8-bit units), NaN for ``t < k``; the first key is the primary lag.
         keyframe: ``(F,)`` bool codec keyframe flags read from the decoded frames.
         height: Frame height in pixels.
         width: Frame width in pixels.
+        times_ns: ``(F,)`` int64 recorded frame times, or ``None`` when the source has none.
     """
 
     stream: str
-    diff: np.ndarray
+    diffs: dict[int, np.ndarray]
     keyframe: np.ndarray
     height: int
     width: int
+    times_ns: np.ndarray | None = None
+
+    @property
+    def diff(self) -> np.ndarray:
+        """``d_t`` at the primary (first) lag."""
+        return next(iter(self.diffs.values()))
 
     @property
     def frames(self) -> int:
         """Number of decoded frames."""
-        return len(self.diff)
+        return len(self.keyframe)
 
 
 @dataclass(frozen=True)
@@ -55,6 +63,9 @@ class Activity:
         kept: ``(N,)`` bool candidates that remain (all candidates when drops are disabled).
         keyframes: Keyframe indices of each view within the first ``N`` frames.
         view_frames: Decoded frame count of each view (before truncation).
+        intra_only: Views whose every frame is a keyframe (uncompressed or intra-only
+            streams): there is no inter-frame prediction, so no keyframe artifact, and their
+            keyframes drop nothing.
     """
 
     c_t: np.ndarray
@@ -63,6 +74,7 @@ class Activity:
     kept: np.ndarray
     keyframes: dict[str, list[int]]
     view_frames: dict[str, int]
+    intra_only: tuple[str, ...] = ()
 
     @property
     def frames(self) -> int:
@@ -82,38 +94,57 @@ def frame_difference(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def view_activity(
-    frames: Iterable[Frame], *, lag: int, stream: str, episode: str | None = None
+    frames: Iterable[Frame],
+    *,
+    lag: int,
+    stream: str,
+    episode: str | None = None,
+    lags: Sequence[int] = (),
 ) -> ViewActivity:
-    """Reduce a stream of decoded frames to ``d_t`` and keyframe flags, holding ``lag`` images.
+    """Reduce a stream of decoded frames to ``d_t`` at ``lag`` (and at every lag of ``lags``),
+    keyframe flags and frame times, holding ``max`` of the lags in images.
 
     Raises:
         DecodeError: The frame size changes inside the stream.
     """
-    ring: deque[np.ndarray] = deque(maxlen=lag)
-    diff: list[float] = []
+    order = list(dict.fromkeys([lag, *lags]))
+    depth = max(order)
+    ring: deque[np.ndarray] = deque(maxlen=depth)
+    diffs: dict[int, list[float]] = {k: [] for k in order}
     key: list[bool] = []
+    times: list[int] = []
+    timed = True
     shape: tuple[int, ...] | None = None
+    nan = float("nan")
     for frame in frames:
         image = frame.image
         if shape is None:
             shape = image.shape
         elif image.shape != shape:
             raise DecodeError(
-                f"frame {len(diff)} is {image.shape[1]}x{image.shape[0]} but the stream started at "
+                f"frame {len(key)} is {image.shape[1]}x{image.shape[0]} but the stream started at "
                 f"{shape[1]}x{shape[0]}; tactile views must keep one resolution",
                 episode=episode,
                 stream=stream,
             )
-        diff.append(frame_difference(image, ring[0]) if len(ring) == lag else float("nan"))
+        held = len(ring)
+        for k, out in diffs.items():
+            # ring[-k] is the image k frames back
+            out.append(frame_difference(image, ring[held - k]) if held >= k else nan)
         key.append(bool(frame.keyframe))
+        if frame.time_ns is None:
+            timed = False
+        elif timed:
+            times.append(frame.time_ns)
         ring.append(image)
     height, width = (shape[0], shape[1]) if shape is not None else (0, 0)
     return ViewActivity(
         stream=stream,
-        diff=np.asarray(diff, dtype=np.float64),
+        diffs={k: np.asarray(v, dtype=np.float64) for k, v in diffs.items()},
         keyframe=np.asarray(key, dtype=bool),
         height=height,
         width=width,
+        times_ns=np.asarray(times, dtype=np.int64) if timed and key else None,
     )
 
 
@@ -125,7 +156,8 @@ def combine_views(
     drop_keyframes: bool = True,
     episode: str | None = None,
 ) -> Activity:
-    """Truncate views to the shortest and to the numeric length, average them, mark drops.
+    """Truncate views to the shortest and to the numeric length, average ``d_t`` at ``lag``
+    (one of the lags the views were reduced at) over them, mark drops.
 
     Raises:
         SourceError: No tactile view was given.
@@ -133,10 +165,12 @@ def combine_views(
     if not views:
         raise SourceError("no tactile views to analyse; name them in the schema's views", episode=episode)
     n = min(numeric_frames, *(v.frames for v in views))
-    c_t = np.mean(np.stack([v.diff[:n] for v in views]), axis=0) if n > 0 else np.zeros(0)
+    c_t = np.mean(np.stack([v.diffs[lag][:n] for v in views]), axis=0) if n > 0 else np.zeros(0)
     key = np.zeros(n, dtype=bool)
+    intra_only = tuple(v.stream for v in views if is_intra_only(v))
     for v in views:
-        key |= v.keyframe[:n]
+        if v.stream not in intra_only:
+            key |= v.keyframe[:n]
     t = np.arange(n)
     candidate = t >= lag
     # keyframe anywhere in [t-k, t]: count keyframes in the window from a cumulative sum
@@ -150,4 +184,11 @@ def combine_views(
         kept=candidate & ~dropped,
         keyframes={v.stream: [int(i) for i in np.flatnonzero(v.keyframe[:n])] for v in views},
         view_frames={v.stream: v.frames for v in views},
+        intra_only=intra_only,
     )
+
+
+def is_intra_only(view: ViewActivity) -> bool:
+    """Whether every frame of a view (more than one) is a keyframe: an uncompressed message
+    stream (``sensor_msgs/Image``) or intra-only video, where keyframes are not artifacts."""
+    return view.frames > 1 and bool(view.keyframe.all())

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from tacdata.errors import DatasetError
-from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, PhaseRig, Plan
+from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec, schema_from_dict
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
 from tacdata.video.decode import iter_segment
@@ -105,10 +105,10 @@ class DatasetEpisode:
                 file=self._root / INFO_FILE,
             )
         path = self._data_path()
+        timed = "timestamp" in self._info["features"]
+        columns = [name, "frame_index", *(["timestamp"] if timed else [])]
         try:
-            table = pq.read_table(
-                path, columns=[name, "frame_index"], filters=[("episode_index", "==", self.index)]
-            )
+            table = pq.read_table(path, columns=columns, filters=[("episode_index", "==", self.index)])
         except (OSError, ValueError) as exc:  # pyarrow raises ArrowInvalid (a ValueError) on bad files
             raise DatasetError(
                 f"cannot read data parquet ({exc})", episode=self.episode_id, file=path
@@ -116,7 +116,13 @@ class DatasetEpisode:
         order = np.argsort(table.column("frame_index").to_numpy())
         values = _as_matrix(table.column(name).to_pylist())[order]
         names = _names(feat, values.shape[1])
-        return Table(name=name, path=path, columns={n: values[:, j] for j, n in enumerate(names)})
+        times = None
+        if timed:  # LeRobot's per-frame timestamp, seconds from the episode start
+            seconds = np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)[order]
+            times = np.round(seconds * 1e9).astype(np.int64)
+        return Table(
+            name=name, path=path, columns={n: values[:, j] for j, n in enumerate(names)}, time_ns=times
+        )
 
     def frame_times_ns(self, name: str) -> np.ndarray | None:
         return None
@@ -137,12 +143,20 @@ class DatasetEpisode:
         )
         return self._root / rel
 
-    def _segment(self, key: str) -> VideoSegment:
+    def video_segment(self, key: str) -> VideoSegment:
+        """The episode's span of the shared MP4 of a video feature."""
         return video_segment(self._root, self._info, self._row, key)
 
+    _segment = video_segment
 
-def plan_dataset(path: Path, plan: Plan, *, schema: RigSchema | None = None) -> None:
+
+def plan_dataset(
+    path: Path, plan: Plan, *, schema: RigSchema | None = None, rig: DatasetRigOptions | None = None
+) -> None:
     """Add a dataset's episodes to ``plan``; warn on canvas-only storage and short GOPs.
+
+    ``rig`` names the gripper feature and tactile keys of a dataset tacdata did not write
+    (or overrides what its ``meta/tacdata.json`` says).
 
     Raises:
         DatasetError: Not a v3.0 dataset, no episode metadata, or no way to find the gripper.
@@ -162,6 +176,15 @@ def plan_dataset(path: Path, plan: Plan, *, schema: RigSchema | None = None) -> 
     tactile = [k for k, v in videos.items() if v.get("kind") == "tactile"] or [
         k for k, f in info["features"].items() if f.get("dtype") == "video" and "tactile" in k
     ]
+    if rig is not None and rig.tactile:
+        unknown = [k for k in rig.tactile if info["features"].get(k, {}).get("dtype") != "video"]
+        if unknown:
+            have = ", ".join(k for k, f in info["features"].items() if f.get("dtype") == "video") or "none"
+            raise DatasetError(
+                f"--tactile {', '.join(unknown)}: no such video feature (video features: {have})",
+                file=path / INFO_FILE,
+            )
+        tactile = list(rig.tactile)
     if not tactile:
         video_keys = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
         if any(v.get("kind") == "canvas" for v in videos.values()) or video_keys:
@@ -184,8 +207,14 @@ def plan_dataset(path: Path, plan: Plan, *, schema: RigSchema | None = None) -> 
                 "lag 1 (all of them at GOP 2, LeRobot's default). Re-ingest the tactile views with "
                 "`copy` or a GOP of 120, or analyse the raw session."
             )
-    gripper = _dataset_gripper(info, schema, path)
-    rig = PhaseRig(gripper=gripper, tactile_streams=tuple(tactile), fps=float(info["fps"]), task=TaskSpec())
+    gripper = (
+        _named_gripper(info, rig, path)
+        if rig is not None and rig.gripper
+        else _dataset_gripper(info, schema, path)
+    )
+    phase_rig = PhaseRig(
+        gripper=gripper, tactile_streams=tuple(tactile), fps=float(info["fps"]), task=TaskSpec()
+    )
     for row in _episode_rows(path):
         tasks = row.get("tasks") or []
         task = str(tasks[0]) if len(tasks) else ""
@@ -200,7 +229,41 @@ def plan_dataset(path: Path, plan: Plan, *, schema: RigSchema | None = None) -> 
                 )
             )
             continue
-        plan.jobs.append(EpisodeJob(source=str(path), reader=episode, task=task, rig=rig))
+        plan.jobs.append(EpisodeJob(source=str(path), reader=episode, task=task, rig=phase_rig))
+
+
+def _named_gripper(info: dict[str, Any], rig: DatasetRigOptions, path: Path) -> GripperSpec:
+    """The gripper named on the command line: ``FEATURE`` or ``FEATURE:NAME`` (or column number)."""
+    assert rig.gripper is not None
+    key, _, column = rig.gripper.partition(":")
+    feat = info["features"].get(key)
+    if feat is None or feat.get("dtype") in ("video", "image", "string"):
+        have = ", ".join(k for k, f in info["features"].items() if f.get("dtype") not in ("video", "image"))
+        raise DatasetError(
+            f"--gripper {rig.gripper}: no numeric feature {key!r} (numeric features: {have})",
+            file=path / INFO_FILE,
+        )
+    shape = feat.get("shape") or [1]
+    width = int(np.prod(shape)) if shape else 1
+    names = _names(feat, width)
+    if not column:
+        if width != 1:
+            raise DatasetError(
+                f"--gripper {rig.gripper}: feature {key!r} has {width} columns ({', '.join(names)}); "
+                f"name one as {key}:NAME",
+                file=path / INFO_FILE,
+            )
+        column = names[0]
+    elif column not in names:
+        if column.isdigit() and int(column) < width:
+            column = names[int(column)]
+        else:
+            raise DatasetError(
+                f"--gripper {rig.gripper}: feature {key!r} has no column {column!r} "
+                f"(columns: {', '.join(names)})",
+                file=path / INFO_FILE,
+            )
+    return GripperSpec(stream=key, key=key, column=column, unit="m", scale_to_m=rig.gripper_scale_to_m)
 
 
 def _dataset_gripper(info: dict[str, Any], schema: RigSchema | None, path: Path) -> GripperSpec:

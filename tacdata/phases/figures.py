@@ -1,7 +1,7 @@
 """The figures of the Q2 diagnostic (matplotlib, PNG and PDF).
 
-``phases``: (a) activity relative to the episode mean by phase, with standard-error bars and a
-dashed line at 1; (b) proportion of frames (and of the change) by phase. ``trace_<task>``: per
+``phases``: (a) activity relative to the episode mean by phase, with standard-error bars (over
+episodes) and a dashed line at 1; (b) proportion of frames and of the change by phase. ``trace_<task>``: per
 task, the median-profile episode's ``c_t`` (dark), measured gripper width (red, second axis)
 and phase backgrounds.
 """
@@ -13,7 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from tacdata.phases.contrasts import PHASE_LABELS, EpisodeContrast, Summary, median_profile
@@ -38,6 +40,10 @@ _TITLES = {
 }
 
 
+def _or_nan(value: float | None) -> float:
+    return float("nan") if value is None else value
+
+
 def task_slug(task: str) -> str:
     """A file-name-safe short form of a task text."""
     slug = re.sub(r"[^a-z0-9]+", "_", task.lower()).strip("_")
@@ -45,30 +51,87 @@ def task_slug(task: str) -> str:
 
 
 def phase_figure(summary: Summary) -> Figure:
-    """Fig. "tactile analysis by execution phase": (a) ratios with SE, (b) frame shares."""
-    labels = [p for p in PHASE_LABELS if summary.phases[p].episodes > 0] or list(PHASE_LABELS[:4])
+    """Fig. "tactile analysis by execution phase": (a) ratios with SE bars, (b) frame and change shares.
+
+    Error bars are the standard error over episodes; a phase seen in one episode has no SE and
+    gets no bar (said under the axis), never a zero-height one. Each bar carries its episode
+    count. With no analysed episode the figure says so instead of drawing empty axes.
+    """
+    fig = Figure(figsize=(8.4, 3.4), layout="constrained")
+    if summary.episodes == 0:
+        ax = fig.subplots()
+        ax.axis("off")
+        ax.text(
+            0.5,
+            0.5,
+            f"No episode had a hold ({summary.episodes_without_hold} without one, "
+            f"{summary.episodes_too_short} shorter than the lag): no phase contrast is defined.",
+            ha="center",
+            va="center",
+            wrap=True,
+        )
+        fig.suptitle(f"Tactile analysis by execution phase (lag {summary.lag})", fontsize=10)
+        return fig
+    labels = [p for p in PHASE_LABELS if summary.phases[p].episodes > 0]
     x = np.arange(len(labels))
     colours = [PHASE_COLOURS[p] for p in labels]
-    fig = Figure(figsize=(8.0, 3.0), layout="constrained")
+    ticks = [_TITLES[p] + ("*" if p == "between" else "") for p in labels]
     ax_a, ax_b = fig.subplots(1, 2)
     ratio = [summary.phases[p].ratio_mean or 0.0 for p in labels]
-    se = [summary.phases[p].ratio_se or 0.0 for p in labels]
-    ax_a.bar(x, ratio, yerr=se, color=colours, edgecolor="black", linewidth=0.6, capsize=3)
+    se = [_or_nan(summary.phases[p].ratio_se) for p in labels]
+    ax_a.bar(x, ratio, color=colours, edgecolor="black", linewidth=0.6)
+    defined = [i for i, e in enumerate(se) if np.isfinite(e)]
+    if defined:
+        ax_a.errorbar(
+            x[defined],
+            [ratio[i] for i in defined],
+            yerr=[se[i] for i in defined],
+            fmt="none",
+            ecolor="black",
+            capsize=3,
+            linewidth=0.8,
+            label="± SE over episodes",
+        )
+        ax_a.legend(frameon=False, fontsize=7, loc="upper right")
+    for i, p in enumerate(labels):
+        ax_a.annotate(
+            f"n={summary.phases[p].episodes}",
+            (x[i], ratio[i] + (se[i] if np.isfinite(se[i]) else 0.0)),
+            textcoords="offset points",
+            xytext=(0, 2),
+            ha="center",
+            fontsize=6,
+        )
     ax_a.axhline(1.0, color="black", linestyle="--", linewidth=0.8)
-    ax_a.set_xticks(x, [_TITLES[p] for p in labels], rotation=20)
-    ax_a.set_ylabel("activity / episode mean")
-    ax_a.set_title("(a) adjacent tactile change", loc="left", fontsize=10)
+    ax_a.set_xticks(x, ticks, rotation=20)
+    ax_a.set_ylabel(f"activity / episode mean (lag {summary.lag})")
+    ax_a.set_title("(a) tactile change relative to the episode mean", loc="left", fontsize=9)
+    notes = []
+    undefined = [_TITLES[p] for i, p in enumerate(labels) if not np.isfinite(se[i])]
+    if undefined:
+        notes.append(f"no SE bar for {', '.join(undefined)}: one episode")
+    if "between" in labels:
+        notes.append("*between: travel between holds, not one of the paper's phases")
+    if notes:
+        ax_a.set_xlabel("; ".join(notes), fontsize=6)
     frames = [100 * (summary.phases[p].frame_share_mean or 0.0) for p in labels]
     change = [100 * (summary.phases[p].change_share_mean or 0.0) for p in labels]
     w = 0.38
-    ax_b.bar(x - w / 2, frames, w, color=colours, edgecolor="black", linewidth=0.6, label="frames")
+    ax_b.bar(x - w / 2, frames, w, color=colours, edgecolor="black", linewidth=0.6, label="share of frames")
     ax_b.bar(
-        x + w / 2, change, w, color=colours, edgecolor="black", linewidth=0.6, hatch="//", label="change"
+        x + w / 2,
+        change,
+        w,
+        color=colours,
+        edgecolor="black",
+        linewidth=0.6,
+        hatch="//",
+        label="share of change (sum of $c_t$)",
     )
-    ax_b.set_xticks(x, [_TITLES[p] for p in labels], rotation=20)
-    ax_b.set_ylabel("% of episode")
-    ax_b.set_title("(b) proportion of frames", loc="left", fontsize=10)
-    ax_b.legend(frameon=False, fontsize=8)
+    ax_b.set_xticks(x, ticks, rotation=20)
+    ax_b.set_ylabel("% of episode (mean over episodes)")
+    ax_b.set_title("(b) proportion of frames and of change", loc="left", fontsize=9)
+    ax_b.legend(frameon=False, fontsize=7)
     for ax in (ax_a, ax_b):
         ax.spines[["top", "right"]].set_visible(False)
     fig.suptitle(
@@ -85,8 +148,11 @@ def trace_figure(
     *,
     fps: float,
     title: str,
+    lag: int = 1,
 ) -> Figure:
-    """One episode: ``c_t`` (dark, dropped frames left out), width (red) and phase backgrounds."""
+    """One episode: ``c_t`` (dark, dropped frames left out as gaps), width (red) and phase
+    backgrounds; the ``c_t`` axis names its unit and lag, the legend the gaps and the caveat
+    that ``c_t``'s scale depends on the stored bitrate."""
     n = len(c_t)
     t = np.arange(n) / fps
     fig = Figure(figsize=(8.0, 2.4), layout="constrained")
@@ -98,20 +164,28 @@ def trace_figure(
     ax.plot(t, shown, color="#222222", linewidth=0.9)
     ax.set_xlim(0, n / fps if n else 1)
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("tactile activity $c_t$")
+    ax.set_ylabel(f"$c_t$, lag {lag}\n(8-bit levels, mean |ΔI|)", fontsize=8)
     ax2 = ax.twinx()
     ax2.plot(t, width_mm, color="#d62728", linewidth=1.2)
     ax2.set_ylabel("gripper width (mm)", color="#d62728")
     ax2.tick_params(axis="y", colors="#d62728")
     present = [p for p in PHASE_LABELS if p in set(phase)]
+    handles: list[Artist] = [Patch(color=PHASE_COLOURS[p], label=_TITLES[p]) for p in present]
+    handles.append(
+        Line2D([], [], color="#222222", linewidth=0.9, label="$c_t$ (gaps: keyframe differences dropped)")
+    )
+    handles.append(Line2D([], [], color="#d62728", linewidth=1.2, label="gripper width"))
     fig.legend(
-        handles=[Patch(color=PHASE_COLOURS[p], label=_TITLES[p]) for p in present],
+        handles=handles,
         loc="outside lower center",
-        ncols=len(present) or 1,
+        ncols=min(len(handles), 4),
         fontsize=7,
         frameon=False,
     )
-    fig.suptitle(title, fontsize=9)
+    fig.suptitle(
+        title + "\n$c_t$ scale depends on the stored bitrate: compare shapes, not heights, across episodes",
+        fontsize=8,
+    )
     return fig
 
 
@@ -136,6 +210,7 @@ def draw_figures(out: Path, summary: Summary, contrasts: Sequence[EpisodeContras
             rows["phase"],
             fps=chosen.fps,
             title=f"{task}  ·  median-profile episode {chosen.episode}",
+            lag=summary.lag,
         )
         slug = task_slug(task)
         while slug in slugs:

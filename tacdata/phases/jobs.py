@@ -8,7 +8,7 @@ from tacdata.errors import SchemaError, TacdataError
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec
 from tacdata.sources import EpisodeReader
 
-__all__ = ["EpisodeFailure", "EpisodeJob", "PhaseRig", "Plan"]
+__all__ = ["DatasetRigOptions", "EpisodeFailure", "EpisodeJob", "PhaseRig", "Plan"]
 
 
 @dataclass(frozen=True)
@@ -70,8 +70,30 @@ class EpisodeFailure:
 
 @dataclass
 class Plan:
-    """Episodes to analyse, failures found while planning, and warnings for the user."""
+    """Episodes to analyse, failures found while planning, and warnings for the user.
+
+    ``sampling`` (with ``per_task``): per task, its episodes, the stride and the count drawn.
+    """
 
     jobs: list[EpisodeJob] = field(default_factory=list)
     failures: list[EpisodeFailure] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    sampling: dict[str, dict[str, int]] | None = None
+
+
+@dataclass(frozen=True)
+class DatasetRigOptions:
+    """Where the diagnostic finds the gripper and tactile views of a LeRobot dataset that was
+    not written by tacdata (no ``meta/tacdata.json``), or overrides what that file says.
+
+    Attributes:
+        gripper: ``FEATURE`` or ``FEATURE:NAME`` of the gripper width (``observation.state:gripper``);
+            the name is one of the feature's ``names`` or a column number.
+        gripper_scale_to_m: Factor from the stored value to metres (1.0: stored in metres;
+            0.001: millimetres).
+        tactile: Video feature keys of the tactile views.
+    """
+
+    gripper: str | None = None
+    gripper_scale_to_m: float = 1.0
+    tactile: tuple[str, ...] = ()

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tacdata.errors import SourceError, TacdataError
 from tacdata.phases.dataset import is_dataset, plan_dataset
-from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, PhaseRig, Plan
+from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import RigSchema, TaskSpec, default_schema, load_schema
 from tacdata.sources import open_episodes
 
@@ -17,11 +18,24 @@ __all__ = [
     "EpisodeJob",
     "PhaseRig",
     "Plan",
+    "SamplingRule",
     "plan_sources",
     "resolve_schema",
     "select_per_task",
     "task_of",
 ]
+
+
+class SamplingRule(enum.StrEnum):
+    """How ``per_task`` draws episodes from each task's sorted episode list of ``L``.
+
+    ``stride`` (the paper's "fixed stride"): every ``max(1, L // n)``-th episode from the
+    first, so about ``n`` per task (``L = 121, n = 60``: stride 2, 61 drawn).
+    ``exact``: exactly ``min(n, L)``, indices ``floor(i * L / n)`` for ``i < n``.
+    """
+
+    STRIDE = "stride"
+    EXACT = "exact"
 
 
 def resolve_schema(schema: RigSchema | str | Path | None) -> RigSchema:
@@ -60,6 +74,8 @@ def plan_sources(
     *,
     schema: RigSchema | str | Path | None = None,
     per_task: int | None = None,
+    sampling: SamplingRule = SamplingRule.STRIDE,
+    dataset_rig: DatasetRigOptions | None = None,
 ) -> Plan:
     """Open every source, resolve each episode's task, and sample ``per_task`` episodes per task.
 
@@ -72,7 +88,9 @@ def plan_sources(
     for src in sources:
         path = Path(src)
         if is_dataset(path):
-            plan_dataset(path, plan, schema=None if schema is None else resolve_schema(schema))
+            plan_dataset(
+                path, plan, schema=None if schema is None else resolve_schema(schema), rig=dataset_rig
+            )
             continue
         if raw_rig is None:
             rig_schema = resolve_schema(schema)
@@ -86,25 +104,47 @@ def plan_sources(
                 continue
             plan.jobs.append(EpisodeJob(source=str(path), reader=reader, task=task, rig=raw_rig))
     if per_task is not None:
-        plan.jobs = select_per_task(plan.jobs, per_task)
+        plan.sampling = sampling_counts(plan.jobs, per_task, rule=sampling)
+        plan.jobs = select_per_task(plan.jobs, per_task, rule=sampling)
     return plan
 
 
-def select_per_task(jobs: Sequence[EpisodeJob], n: int) -> list[EpisodeJob]:
-    """About ``n`` episodes per task, at a fixed stride ``len / n`` through each task's sorted list.
-
-    A task with ``L > n`` episodes keeps indices ``floor(i * L / n)`` for ``i < n``; a task with
-    at most ``n`` keeps all. The result keeps the input order.
-    """
+def stride_indices(length: int, n: int, rule: SamplingRule = SamplingRule.STRIDE) -> list[int]:
+    """Indices drawn from a task's list of ``length`` episodes (see :class:`SamplingRule`)."""
     if n < 1:
         raise TacdataError(f"per_task must be at least 1 episode, got {n}")
+    if rule is SamplingRule.EXACT:
+        return list(range(length)) if length <= n else [i * length // n for i in range(n)]
+    return list(range(0, length, max(1, length // n)))
+
+
+def _by_task(jobs: Sequence[EpisodeJob]) -> dict[str, list[EpisodeJob]]:
     by_task: dict[str, list[EpisodeJob]] = {}
     for job in jobs:
         by_task.setdefault(job.task, []).append(job)
+    return {t: sorted(js, key=lambda j: (j.source, j.episode)) for t, js in sorted(by_task.items())}
+
+
+def select_per_task(
+    jobs: Sequence[EpisodeJob], n: int, *, rule: SamplingRule = SamplingRule.STRIDE
+) -> list[EpisodeJob]:
+    """About ``n`` episodes per task from each task's sorted list (:class:`SamplingRule`).
+
+    The result keeps the input order.
+    """
     chosen: set[int] = set()
-    for task_jobs in by_task.values():
-        ordered = sorted(task_jobs, key=lambda j: (j.source, j.episode))
-        if len(ordered) > n:
-            ordered = [ordered[i * len(ordered) // n] for i in range(n)]
-        chosen.update(id(j) for j in ordered)
+    for ordered in _by_task(jobs).values():
+        chosen.update(id(ordered[i]) for i in stride_indices(len(ordered), n, rule))
     return [j for j in jobs if id(j) in chosen]
+
+
+def sampling_counts(
+    jobs: Sequence[EpisodeJob], n: int, *, rule: SamplingRule = SamplingRule.STRIDE
+) -> dict[str, dict[str, int]]:
+    """Per task: its episodes, the stride (0 for ``exact``) and how many ``n`` draws."""
+    out = {}
+    for task, ordered in _by_task(jobs).items():
+        length = len(ordered)
+        stride = max(1, length // n) if rule is SamplingRule.STRIDE else 0
+        out[task] = {"episodes": length, "stride": stride, "drawn": len(stride_indices(length, n, rule))}
+    return out

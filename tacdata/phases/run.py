@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tacdata.errors import TacdataError
 from tacdata.executor import Executor, LocalExecutor
@@ -17,10 +19,14 @@ from tacdata.phases.contrasts import EpisodeContrast, Summary, episode_contrast,
 from tacdata.phases.episode import EpisodeAnalysis, analyse_episode
 from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, Plan
 from tacdata.phases.options import PhaseOptions
-from tacdata.phases.plan import plan_sources
+from tacdata.phases.jobs import DatasetRigOptions
+from tacdata.phases.plan import SamplingRule, plan_sources
 from tacdata.phases.report import write_report
 from tacdata.phases.tables import EPISODES_FILE, FRAMES_FILE, FramesWriter, write_episodes
 from tacdata.schema import RigSchema
+
+if TYPE_CHECKING:
+    from tacdata.audit.options import AuditOptions
 
 __all__ = ["Outcome", "analyse_job", "iter_outcomes", "run_phases", "write_outputs"]
 
@@ -34,10 +40,13 @@ MAX_DROPPED_FRACTION = 0.10
 Outcome = EpisodeAnalysis | EpisodeFailure
 
 
-def analyse_job(job: EpisodeJob, options: PhaseOptions, decode_threads: bool = False) -> Outcome:
-    """Analyse one planned episode; a library error becomes an :class:`EpisodeFailure`."""
+def analyse_job(
+    job: EpisodeJob, options: PhaseOptions, decode_threads: bool = False, audit: AuditOptions | None = None
+) -> Outcome:
+    """Analyse one planned episode (and audit it, with ``audit``) from one decode; a library
+    error becomes an :class:`EpisodeFailure`."""
     try:
-        return analyse_episode(
+        analysis = analyse_episode(
             job.reader,
             options=options,
             gripper=job.rig.gripper,
@@ -47,6 +56,11 @@ def analyse_job(job: EpisodeJob, options: PhaseOptions, decode_threads: bool = F
             source=job.source,
             decode_threads=decode_threads,
         )
+        if audit is not None:
+            from tacdata.audit.episode import audit_episode
+
+            analysis = replace(analysis, audit=audit_episode(analysis, job.reader, audit))
+        return analysis
     except TacdataError as exc:
         return EpisodeFailure.of(job.source, job.episode, exc)
 
@@ -58,11 +72,14 @@ def iter_outcomes(
     workers: int = 1,
     decode_threads: bool = False,
     executor: Executor | None = None,
+    audit: AuditOptions | None = None,
 ) -> Iterator[Outcome]:
-    """Analyse jobs in order through ``executor`` (``None``: ``workers`` at a time on this
-    machine, this process and ``workers - 1`` others)."""
+    """Analyse (and with ``audit`` audit) jobs in order through ``executor`` (``None``:
+    ``workers`` at a time on this machine, this process and ``workers - 1`` others)."""
     runner = executor or LocalExecutor(workers)
-    yield from runner.map(partial(analyse_job, options=options, decode_threads=decode_threads), jobs)
+    yield from runner.map(
+        partial(analyse_job, options=options, decode_threads=decode_threads, audit=audit), jobs
+    )
 
 
 def run_phases(
@@ -72,6 +89,9 @@ def run_phases(
     options: PhaseOptions | None = None,
     schema: RigSchema | str | Path | None = None,
     per_task: int | None = None,
+    sampling: SamplingRule = SamplingRule.STRIDE,
+    dataset_rig: DatasetRigOptions | None = None,
+    audit: AuditOptions | None = None,
     workers: int = 1,
     decode_threads: bool = False,
     figures: bool = True,
@@ -94,6 +114,10 @@ def run_phases(
         schema: Rig schema for raw sources (object, YAML path, or ``None`` for the shipped
             Flexiv schema). Datasets use the schema stored with them.
         per_task: About this many episodes per task, at a fixed stride.
+        sampling: How ``per_task`` draws (:class:`~tacdata.phases.plan.SamplingRule`).
+        dataset_rig: Gripper feature and tactile keys of datasets tacdata did not write.
+        audit: Also audit every episode from the same decode (:mod:`tacdata.audit`): writes
+            ``audit.json``, ``audit.parquet`` and a section of ``report.md``.
         workers: Episodes analysed in parallel, one process each.
         decode_threads: Let each decoder use several threads.
         figures: Also draw the figures.
@@ -110,33 +134,46 @@ def run_phases(
     options = options or PhaseOptions()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    plan = plan_sources(sources, schema=schema, per_task=per_task)
+    plan = plan_sources(sources, schema=schema, per_task=per_task, sampling=sampling, dataset_rig=dataset_rig)
     for message in plan.warnings:
         if warn is not None:
             warn(message)
     if on_plan is not None:
         on_plan(len(plan.jobs))
     outcomes = iter_outcomes(
-        plan.jobs, options=options, workers=workers, decode_threads=decode_threads, executor=executor
+        plan.jobs,
+        options=options,
+        workers=workers,
+        decode_threads=decode_threads,
+        executor=executor,
+        audit=audit,
     )
-    summary, contrasts, failures = write_outputs(out, outcomes, plan=plan, options=options, progress=progress)
-    dropped = summary.keyframe_dropped_fraction
-    if dropped is not None and dropped > MAX_DROPPED_FRACTION:
-        message = (
-            f"keyframe-artifact removal dropped {dropped:.1%} of candidate frames (the paper: 1.7% with a "
-            "keyframe every 120 frames); the tactile streams have short GOPs or many scene-cut "
-            "keyframes, so few frames are left for the contrasts"
-        )
+    summary, contrasts, failures, audits = write_outputs(
+        out, outcomes, plan=plan, options=options, progress=progress, warn=warn
+    )
+    for message in _summary_warnings(summary):
         plan.warnings.append(message)
         if warn is not None:
             warn(message)
+    sections: list[str] = []
+    if audit is not None:
+        from tacdata.audit.outputs import write_audit
+
+        sections.append(write_audit(out, audits, options=audit, phase_options=options))  # type: ignore[arg-type]
     drawn: list[str] = []
     if figures:
         from tacdata.phases.figures import draw_figures
 
         drawn = [p.name for p in draw_figures(out, summary, contrasts) if p.suffix == ".png"]
     write_report(
-        out, summary, contrasts, options=options, failures=failures, warnings=plan.warnings, figures=drawn
+        out,
+        summary,
+        contrasts,
+        options=options,
+        failures=failures,
+        warnings=plan.warnings,
+        figures=drawn,
+        sections=sections,
     )
     if write_back:
         from tacdata.phases.writeback import write_back_datasets
@@ -148,12 +185,46 @@ def run_phases(
             "sources": [str(s) for s in sources],
             "options": options.as_dict(),
             "per_task": per_task,
+            "sampling": str(sampling),
+            "audit": None if audit is None else audit.as_dict(),
             "episodes_planned": len(plan.jobs),
             "episodes_failed": len(failures),
             "warnings": plan.warnings,
         },
     )
     return summary
+
+
+def expected_drop_fraction(gop: int, lag: int) -> float:
+    """Share of candidate frames a keyframe every ``gop`` frames drops at ``lag``: each keyframe
+    removes the ``lag + 1`` differences whose window ``[t-k, t]`` holds it."""
+    return min(1.0, (lag + 1) / gop)
+
+
+#: The paper's keyframe interval (frames), against which drop rates are judged.
+PAPER_GOP = 120
+
+
+def _summary_warnings(summary: Summary) -> list[str]:
+    """Run-level warnings: too many keyframe drops for the lag, streams without keyframe artifacts."""
+    out = []
+    for lag, s in sorted((summary.by_lag or {summary.lag: summary}).items()):
+        dropped = s.keyframe_dropped_fraction
+        expected = expected_drop_fraction(PAPER_GOP, lag)
+        if dropped is not None and dropped > max(MAX_DROPPED_FRACTION, 2 * expected):
+            out.append(
+                f"keyframe-artifact removal dropped {dropped:.1%} of candidate frames at lag {lag} "
+                f"(expected about {expected:.1%} at that lag with a keyframe every {PAPER_GOP} frames, as "
+                "in the paper); the tactile streams have short GOPs or many scene-cut keyframes, so few "
+                "frames are left for the contrasts"
+            )
+    if summary.intra_only_views:
+        out.append(
+            f"tactile views {', '.join(summary.intra_only_views)} have every frame a keyframe "
+            "(uncompressed or intra-only): there is no inter-frame prediction and so no keyframe "
+            "artifact; nothing was dropped for them"
+        )
+    return out
 
 
 def write_outputs(
@@ -163,9 +234,13 @@ def write_outputs(
     plan: Plan,
     options: PhaseOptions,
     progress: Callable[[Outcome], None] | None = None,
-) -> tuple[Summary, list[EpisodeContrast], list[EpisodeFailure]]:
-    """Consume outcomes as they arrive: frames to parquet, contrasts kept, then the summary files."""
+    warn: Callable[[str], None] | None = None,
+) -> tuple[Summary, list[EpisodeContrast], list[EpisodeFailure], list[object]]:
+    """Consume outcomes as they arrive: frames to parquet, contrasts kept (at every lag), then
+    the summary files. Returns the summary, primary-lag contrasts, failures and audits."""
     contrasts: list[EpisodeContrast] = []
+    by_lag: dict[int, list[EpisodeContrast]] = {k: [] for k in options.lags}
+    audits: list[object] = []
     failures = list(plan.failures)
     with FramesWriter(out / FRAMES_FILE) as frames:
         for outcome in outcomes:
@@ -173,17 +248,34 @@ def write_outputs(
                 failures.append(outcome)
             else:
                 frames.write(len(contrasts), outcome)
-                contrasts.append(episode_contrast(outcome))
+                contrast = episode_contrast(outcome)
+                contrasts.append(contrast)
+                for k in options.lags:
+                    by_lag[k].append(contrast if k == options.lag else episode_contrast(outcome.at_lag(k)))
+                if outcome.audit is not None:
+                    audits.append(outcome.audit)
+                for message in contrast.warnings():
+                    plan.warnings.append(message)
+                    if warn is not None:
+                        warn(message)
             if progress is not None:
                 progress(outcome)
     write_episodes(out / EPISODES_FILE, contrasts)
-    summary = summarise(contrasts, lag=options.lag)
+    summary = replace(
+        summarise(contrasts, lag=options.lag),
+        sampling=plan.sampling,
+        episodes_failed=len(failures),
+    )
+    summary = replace(
+        summary,
+        by_lag={k: summary if k == options.lag else summarise(cs, lag=k) for k, cs in by_lag.items()},
+    )
     _write_json(out / SUMMARY_FILE, summary.to_dict())
     _write_json(
         out / ERRORS_FILE,
         [{"source": f.source, "episode": f.episode, **_context_of(f.error)} for f in failures],
     )
-    return summary, contrasts, failures
+    return summary, contrasts, failures, audits
 
 
 def _context_of(error: TacdataError) -> dict[str, str | float | None]:

@@ -20,13 +20,14 @@ import json
 import shutil
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from tacdata.errors import TacdataError
 from tacdata.synth.arm import make_arm
+from tacdata.synth.faults import FaultKind, TactileFault, dead, delayed, frozen
 from tacdata.synth.gripper import GripperProfile, make_profile
 from tacdata.synth.scene import SceneCamera
 from tacdata.synth.tactile import TactileSensor
@@ -61,6 +62,11 @@ class SynthConfig:
         drop_rate: Probability that an RGB camera drops a frame.
         date: Session date folder name.
         operators: How many operator folders episodes are spread over.
+        tactile_delay_frames: Injected delay of the tactile content behind the gripper, in
+            frames, per episode: the ``i``-th recorded episode gets ``tactile_delay_frames[i %
+            len]`` (empty: no delay). The truth is in ``ground_truth.json``.
+        tactile_delay_views: The views delayed (empty: every tactile view).
+        tactile_faults: Frozen or dead views of given episodes (:class:`TactileFault`).
     """
 
     tasks: tuple[str, ...] = ("plug",)
@@ -77,6 +83,17 @@ class SynthConfig:
     drop_rate: float = 0.003
     date: str = "2025-01-15"
     operators: int = 1
+    tactile_delay_frames: tuple[int, ...] = ()
+    tactile_delay_views: tuple[str, ...] = ()
+    tactile_faults: tuple[TactileFault, ...] = ()
+
+    def delay_of(self, index: int, view: str) -> int:
+        """Injected delay (frames) of ``view`` in the ``index``-th recorded episode."""
+        if not self.tactile_delay_frames or (
+            self.tactile_delay_views and view not in self.tactile_delay_views
+        ):
+            return 0
+        return int(self.tactile_delay_frames[index % len(self.tactile_delay_frames)])
 
 
 @dataclass
@@ -98,6 +115,8 @@ class EpisodeTruth:
     dropped_frames: dict[str, list[int]]
     tactile_bitrate_kbps: float
     tactile_gop: int
+    tactile_delay_frames: dict[str, int] = field(default_factory=dict)
+    tactile_faults: list[dict[str, object]] = field(default_factory=list)
 
 
 def record_session(
@@ -114,6 +133,14 @@ def record_session(
     """
     for task in config.tasks:
         get_preset(task)  # fail before writing anything
+    unknown = {v for v in config.tactile_delay_views if v not in TACTILE_CAMERAS} | {
+        f.view for f in config.tactile_faults if f.view not in TACTILE_CAMERAS
+    }
+    if unknown or any(d < 0 for d in config.tactile_delay_frames):
+        raise TacdataError(
+            f"tactile faults name unknown views {sorted(unknown)} or negative delays; views: "
+            + ", ".join(TACTILE_CAMERAS)
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []
@@ -194,10 +221,20 @@ def record_episode(
         camera = SceneCamera(*config.rgb_size, view=view, objects=preset.objects, rng=rng)
         renderers[cam] = _scene_renderer(camera, arm.image_xy, profile.width_mm, held)
     gel = _gel_response(profile.contact, config.fps)
+    delays = {cam: config.delay_of(index, cam) for cam in TACTILE_CAMERAS}
+    faults = [f for f in config.tactile_faults if f.episode == index]
     for k, cam in enumerate(TACTILE_CAMERAS):
         sensor = TactileSensor(*config.tactile_size, imprint=preset.imprint, rng=rng, mirror=k == 1)
         sign = 1.0 if k == 0 else -1.0
-        renderers[cam] = _tactile_renderer(sensor, gel, shear * sign)
+        render = delayed(_tactile_renderer(sensor, gel, shear * sign), delays[cam])
+        for fault in (f for f in faults if f.view == cam):
+            if fault.kind is FaultKind.DEAD:
+                render = dead(render)
+            else:
+                render = frozen(
+                    render, round(fault.start_s * config.fps), round(fault.duration_s * config.fps)
+                )
+        renderers[cam] = render
     for cam, render in renderers.items():
         tactile = cam in TACTILE_CAMERAS
         keep = np.ones(n, dtype=bool)
@@ -238,6 +275,11 @@ def record_episode(
         dropped_frames=dropped,
         tactile_bitrate_kbps=round(bitrate_kbps, 3),
         tactile_gop=config.tactile_gop,
+        tactile_delay_frames=delays,
+        tactile_faults=[
+            {"kind": str(f.kind), "view": f.view, "start_s": f.start_s, "duration_s": f.duration_s}
+            for f in faults
+        ],
     )
 
 

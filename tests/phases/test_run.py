@@ -17,7 +17,14 @@ from typer.testing import CliRunner
 
 from tacdata.cli.main import app
 from tacdata.phases import PhaseOptions, Summary, run_phases
-from tacdata.phases.plan import EpisodeJob, PhaseRig, select_per_task
+from tacdata.phases.plan import (
+    EpisodeJob,
+    PhaseRig,
+    SamplingRule,
+    sampling_counts,
+    select_per_task,
+    stride_indices,
+)
 from tacdata.schema import default_schema
 from tacdata.sources.folder.reader import FolderEpisode
 
@@ -31,6 +38,16 @@ SUMMARY_KEYS = [
     "transition_gt_sustained_fraction",
     "transition_gt_approach_fraction",
     "per_task",
+    "episodes_too_short",
+]
+#: Keys of the whole run beside the first lag's (by_lag holds one SUMMARY_KEYS dict per lag).
+RUN_KEYS = [
+    "episodes_length_mismatch",
+    "episodes_rate_mismatch",
+    "episodes_failed",
+    "intra_only_views",
+    "sampling",
+    "by_lag",
 ]
 PHASE_KEYS = ["ratio_mean", "ratio_se", "frame_share_mean", "change_share_mean", "episodes"]
 NAMES = ["approach", "transition", "sustained", "post_contact", "between"]
@@ -173,7 +190,7 @@ def _assert_close(got: object, want: object, where: str = "") -> None:
 @pytest.fixture(scope="module")
 def q2_run(raw_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("q2")
-    run_phases([raw_session], out, workers=2)
+    run_phases([raw_session], out, workers=2, options=PhaseOptions(lag=1, extra_lags=(5,)))
     return out
 
 
@@ -196,12 +213,18 @@ def test_writes_every_output(q2_run: Path) -> None:
 
 def test_summary_has_exactly_the_contract_keys(q2_run: Path) -> None:
     data = json.loads((q2_run / "summary.json").read_text())
-    assert list(data) == SUMMARY_KEYS
+    assert list(data) == SUMMARY_KEYS + RUN_KEYS
     assert list(data["phases"]) == NAMES
     for p in NAMES:
         assert list(data["phases"][p]) == PHASE_KEYS
     for t in data["per_task"].values():
-        assert list(t) == ["episodes", "transition_ratio_mean", "transition_ratio_se"]
+        assert list(t) == ["episodes", "transition_ratio_mean", "transition_ratio_se", "phases"]
+        assert list(t["phases"]) == NAMES
+    assert list(data["by_lag"]) == ["1", "5"]
+    assert all(list(v) == SUMMARY_KEYS for v in data["by_lag"].values())
+    # the single-lag keys are the first lag's, unchanged
+    assert {k: data[k] for k in SUMMARY_KEYS} == data["by_lag"]["1"]
+    assert data["episodes_failed"] == 0 and data["episodes_too_short"] == 0
     assert Summary.from_dict(data).to_dict() == data
 
 
@@ -215,13 +238,20 @@ def test_summary_equals_the_reference_computation(q2_run: Path, raw_session: Pat
     assert episodes["holds"].to_list() == [len(h) for h in holds]
 
 
-def test_lag_5_reproduces_the_reference(raw_session: Path, tmp_path: Path) -> None:
+def test_lag_5_reproduces_the_reference_alone_and_beside_lag_1(
+    q2_run: Path, raw_session: Path, tmp_path: Path
+) -> None:
     summary = run_phases([raw_session], tmp_path, options=PhaseOptions(lag=5), figures=False)
     ref = _reference_summary(raw_session, lag=5)
     ref.pop("holds")
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["lag"] == 5 and summary.lag == 5
     _assert_close(data, ref)
+    # --lag 1,5 from one decode gives exactly the separate lag-5 run
+    both = json.loads((q2_run / "summary.json").read_text())
+    assert both["by_lag"]["5"] == data["by_lag"]["5"]
+    text = (q2_run / "report.md").read_text()
+    assert "## Robustness across lags" in text and "| | lag 1 | lag 5 |" in text
 
 
 def test_tables_hold_one_row_per_episode_and_per_frame(q2_run: Path) -> None:
@@ -252,6 +282,9 @@ def test_report_reads_like_the_paper(q2_run: Path) -> None:
     for task in data["per_task"]:
         assert f"| {task} | 1 |" in text
     assert "![phases](phases.png)" in text
+    # one episode per task: no SE, and the text says so instead of printing a ranking as fact
+    assert "(one episode, no SE)" in text and "the ranking is not significant" in text
+    assert "between objects (not a paper phase)" in text
 
 
 def test_per_task_draws_at_a_fixed_stride(tmp_path: Path) -> None:
@@ -264,21 +297,51 @@ def test_per_task_draws_at_a_fixed_stride(tmp_path: Path) -> None:
             jobs.append(
                 EpisodeJob(source="s", reader=FolderEpisode(folder, root=tmp_path), task=task, rig=rig)
             )
-    chosen = select_per_task(jobs, 4)
+    chosen = select_per_task(jobs, 4, rule=SamplingRule.EXACT)
     for task in ("a", "b"):
         picked = [j.episode for j in chosen if j.task == task]
         assert picked == [f"{task}/episode_{i:04d}" for i in (0, 2, 5, 7)]
     assert len(select_per_task(jobs, 20)) == 20
+    # the paper's fixed stride max(1, L // n): 10 // 4 = 2, so 5 per task
+    chosen = select_per_task(jobs, 4)
+    assert [j.episode for j in chosen if j.task == "a"] == [f"a/episode_{i:04d}" for i in (0, 2, 4, 6, 8)]
+    assert sampling_counts(jobs, 4)["b"] == {"episodes": 10, "stride": 2, "drawn": 5}
+
+
+@pytest.mark.parametrize(
+    ("length", "stride", "drawn"), [(59, 1, 59), (60, 1, 60), (119, 1, 119), (121, 2, 61), (180, 3, 60)]
+)
+def test_integer_stride_by_hand(length: int, stride: int, drawn: int) -> None:
+    got = stride_indices(length, 60)
+    assert len(got) == drawn and got == list(range(0, length, stride))
+    assert len(stride_indices(length, 60, SamplingRule.EXACT)) == min(60, length)
 
 
 def test_cli_runs_and_reports(plug_session: Path, tmp_path: Path) -> None:
     out = tmp_path / "q2"
     result = CliRunner().invoke(
-        app, ["phases", str(plug_session), "--out", str(out), "--workers", "1", "--per-task", "2"]
+        app,
+        [
+            "phases",
+            str(plug_session),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--per-task",
+            "2",
+            "--sampling",
+            "exact",
+        ],
     )
     assert result.exit_code == 0, result.output
     assert "2 episodes analysed (0 without a hold, 0 failed)" in result.output
-    assert json.loads((out / "summary.json").read_text())["episodes"] == 2
+    data = json.loads((out / "summary.json").read_text())
+    assert data["episodes"] == 2
+    assert data["sampling"] == {
+        "Pick up the plug and insert it into the power strip.": {"episodes": 3, "stride": 0, "drawn": 2}
+    }
+    assert "## Sampling" in (out / "report.md").read_text()
 
 
 def test_cli_bad_source_exits_2(tmp_path: Path) -> None:
@@ -307,14 +370,23 @@ def test_a_corrupt_episode_is_reported_and_the_rest_analysed(plug_session: Path,
         / "video.mp4"
     )
     video.write_bytes(video.read_bytes()[:2000])
+    # and one whose task cannot be planned: a failure found before any decode is counted too
+    meta = root / "2025-01-15" / "operator_a" / "episode_0002" / "metadata.json"
+    meta.write_text(
+        json.dumps({k: v for k, v in json.loads(meta.read_text()).items() if k != "language_instruction"})
+    )
     out = tmp_path / "q2"
     result = CliRunner().invoke(
         app, ["phases", str(root), "--out", str(out), "--workers", "2", "--no-figures"]
     )
     assert result.exit_code == 1, result.output
-    assert "2 episodes analysed (0 without a hold, 1 failed)" in result.output
+    assert "1 episodes analysed (0 without a hold, 2 failed)" in result.output
     errors = json.loads((out / "errors.json").read_text())
-    assert [e["episode"] for e in errors] == ["2025-01-15/operator_a/episode_0001"]
+    assert [e["episode"] for e in errors] == [
+        "2025-01-15/operator_a/episode_0002",
+        "2025-01-15/operator_a/episode_0001",
+    ]
+    errors = errors[1:]
     assert errors[0]["error"] == "DecodeError" and "corrupt or truncated" in errors[0]["message"]
 
 
