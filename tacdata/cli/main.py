@@ -87,6 +87,7 @@ def _register_optional() -> None:
 
     commands = ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray", "pipeline")
     commands += ("open",)  # `tacdata open FILE.rrd`: the native viewer with its ffmpeg
+    commands += ("audit",)  # `tacdata audit`: the Q2 diagnostic plus the tactile data audit
     for name in commands:
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")
