@@ -138,8 +138,8 @@ def analysis_kwargs(
         typer.BadParameter: A choice or list is malformed.
     """
     from tacdata.phases import PhaseOptions
-    from tacdata.phases.options import ControlRate
     from tacdata.phases.jobs import DatasetRigOptions
+    from tacdata.phases.options import ControlRate
     from tacdata.phases.plan import SamplingRule
 
     lags = parse_lags(lag)

@@ -17,9 +17,8 @@ from tacdata.errors import TacdataError
 from tacdata.executor import Executor, LocalExecutor
 from tacdata.phases.contrasts import EpisodeContrast, Summary, episode_contrast, summarise
 from tacdata.phases.episode import EpisodeAnalysis, analyse_episode
-from tacdata.phases.jobs import EpisodeFailure, EpisodeJob, Plan
+from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, Plan
 from tacdata.phases.options import PhaseOptions
-from tacdata.phases.jobs import DatasetRigOptions
 from tacdata.phases.plan import SamplingRule, plan_sources
 from tacdata.phases.report import write_report
 from tacdata.phases.tables import EPISODES_FILE, FRAMES_FILE, FramesWriter, write_episodes
