@@ -412,7 +412,7 @@ def test_cli_bad_schema_exits_2(plug_session: Path, tmp_path: Path) -> None:
         app, ["phases", str(plug_session), "--out", str(tmp_path), "--schema", str(tmp_path / "rig.yaml")]
     )
     assert result.exit_code == 2
-    assert "rig.yaml does not exist (use a path, or `flexiv_intac` for the shipped one)" in result.output
+    assert "rig.yaml does not exist (use a path, or a shipped schema" in result.output
 
 
 def test_parallel_outcomes_equal_serial_ones_in_job_order(raw_session: Path) -> None:
