@@ -141,7 +141,7 @@ class DatasetSource:
                 or key not in data.columns
             ):
                 continue
-            values = np.asarray(data[key].to_numpy(), dtype=np.float64).reshape(data.height, -1)
+            values = _matrix(data[key])
             names = ft.get("names")
             if isinstance(names, dict):  # LeRobot also allows {"motors": [...]}
                 names = next(iter(names.values()), None)
@@ -196,6 +196,9 @@ class DatasetSource:
         log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other", extents=log.extents)
         for key in self.video_keys():
             where = video_segment(self.root, self.info, row, key, fps=self.fps)
+            if not where.path.is_file():  # the numbers are still worth seeing
+                log.notes.append(f"{key}: video file {where.path} is missing; not shown")
+                continue
             video = log_video(
                 rec,
                 self.video_entity(key),
@@ -238,10 +241,15 @@ class DatasetSource:
     def _log_metadata(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
         ep = self._tacdata_episode(index)
         described = self.tacdata_meta.get("video_features", {})
-        rows = [
-            [v.entity, v.codec, v.method.value, v.frames_in_file, described.get(key, {}).get("mode", "-")]
-            for key, v in zip(self.video_keys(), log.videos, strict=True)
-        ]
+        by_entity = {v.entity: v for v in log.videos}
+        rows = []
+        for key in self.video_keys():
+            v = by_entity.get(self.video_entity(key))
+            mode = described.get(key, {}).get("mode", "-")
+            if v is None:
+                rows.append([self.video_entity(key), "-", "missing", 0, mode])
+            else:
+                rows.append([v.entity, v.codec, v.method.value, v.frames_in_file, mode])
         sections = {
             "episode": f"- dataset: `{self.root}`\n- episode_index: {index}\n- frames: {log.frames} at "
             f"{log.fps:g} Hz\n- source: `{ep.get('source_id', '?')}` in `{ep.get('source_root', '?')}`",
@@ -258,6 +266,29 @@ class DatasetSource:
         log_documents(
             rec, title=f"{self.root.name} {log.episode}", instruction=log.instruction, sections=sections
         )
+
+
+def _matrix(column: pl.Series) -> np.ndarray:
+    """``(N, K)`` float64 values of a scalar, fixed-size array or list column.
+
+    Variable-length ``list<float>`` columns (datasets not written by tacdata) are padded with
+    NaN to their longest row, which plots as a gap.
+    """
+    if isinstance(column.dtype, pl.Array):
+        column = column.cast(pl.List(column.dtype.inner))
+    if not isinstance(column.dtype, pl.List):
+        return np.asarray(column.cast(pl.Float64).to_numpy(), dtype=np.float64).reshape(len(column), -1)
+    lengths = column.list.len().fill_null(0).to_numpy()
+    width = int(lengths.max()) if len(lengths) else 0
+    flat = column.explode().cast(pl.Float64).to_numpy()
+    if np.all(lengths == width):
+        return np.asarray(flat, dtype=np.float64).reshape(len(column), width)
+    out = np.full((len(column), width), np.nan)
+    rows = column.cast(pl.List(pl.Float64)).to_list()
+    for i, row in enumerate(rows):
+        if row:
+            out[i, : len(row)] = np.asarray(row, dtype=np.float64)
+    return out
 
 
 def _episode_columns(path: Path) -> list[str]:

@@ -43,10 +43,11 @@ def dataset_plots(schema: RigSchema) -> list[PlotSpec]:
     specs = []
     width = _stored_width(schema)
     if width is not None:
-        specs.append(PlotSpec(width[0], ("gripper",), GRIPPER_WIDTH, width[1], ("width (mm)",)))
+        specs.append(PlotSpec(width[0], (width[1],), GRIPPER_WIDTH, width[2], ("width (mm)",)))
     for feature in schema.features.values():
         columns = list(_resolved(schema, feature).columns)
-        specs += _feature_plots(schema, feature.key, feature.key, columns, raw=False)
+        measured = feature.shift is None
+        specs += _feature_plots(schema, feature.key, feature.key, columns, raw=False, measured=measured)
     return specs
 
 
@@ -57,15 +58,21 @@ def _resolved(schema: RigSchema, feature: FeatureSpec) -> FeatureSpec:
     return feature
 
 
-def _stored_width(schema: RigSchema) -> tuple[str, float] | None:
-    """The feature holding the measured width as ``gripper`` and its factor to millimetres."""
+def _stored_width(schema: RigSchema) -> tuple[str, str, float] | None:
+    """``(feature, value name, factor to mm)`` of the stored measured width.
+
+    The width is the value the schema's ``gripper`` declaration points at (its stream and
+    column), whatever the feature calls it.
+    """
     g = schema.gripper_spec
     if g is None:
         return None
     for feature in schema.features.values():
+        if feature.shift is not None:
+            continue  # a shifted copy (an action), not the measurement
         for c in feature.columns:
-            if c.stream == g.stream and c.column == g.column and c.name == "gripper":
-                return feature.key, g.scale_to_mm / (c.scale or 1.0)
+            if _is_width(schema, c):
+                return feature.key, c.name, g.scale_to_mm / (c.scale or 1.0)
     return None
 
 
@@ -75,15 +82,22 @@ def _is_width(schema: RigSchema, c: ColumnSpec) -> bool:
 
 
 def _feature_plots(
-    schema: RigSchema, key: str, source: str, columns: list[ColumnSpec], *, raw: bool
+    schema: RigSchema, key: str, source: str, columns: list[ColumnSpec], *, raw: bool, measured: bool = True
 ) -> list[PlotSpec]:
-    """The gripper value (in mm) and the other values of one feature, as plot specs."""
+    """The gripper value (in mm) and the other values of one feature, as plot specs.
+
+    ``measured`` is false for a shifted copy of another feature (an action): its width
+    column is a command, plotted beside the measured width rather than skipped.
+    """
     out = []
     rest = []
     for c in columns:
-        if c.name != "gripper" or (c.unit or "") not in _MM_PER:
+        width = _is_width(schema, c)
+        if width and measured:
+            continue  # the measured width has its own plot
+        if not (width or c.name == "gripper") or (c.unit or "") not in _MM_PER:
             rest.append(c)
-        elif not _is_width(schema, c):  # the measured width has its own plot
+        else:  # a gripper value of another feature (a command, a shifted action): in mm
             factor = _MM_PER[c.unit or "m"] * (c.scale if raw else 1.0)
             column = c.column if raw else c.name
             out.append(PlotSpec(source, (column,), f"{PLOTS}/gripper/{key}", factor, (f"{key} (mm)",)))
