@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from tqdm import tqdm
 
 from tacdata.cli.common import EXIT_USAGE, fail, progress_bar
 from tacdata.errors import TacdataError
@@ -99,7 +100,7 @@ def view(
                 schema=rig,
                 grpc_port=grpc_port,
                 web_port=web_port,
-                progress=lambda _: bar.update(1),
+                progress=lambda _: _advance(bar),
                 hevc=hevc,
                 plot_window=plot_window,
             )
@@ -122,6 +123,10 @@ def view(
                 time.sleep(3600)
         except KeyboardInterrupt:
             return
+
+
+def _advance(bar: tqdm) -> None:
+    bar.update(1)
 
 
 def register(app: typer.Typer) -> None:

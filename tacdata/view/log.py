@@ -257,6 +257,7 @@ class _Sink:
     def _concatenate(self) -> None:
         """RRD streams concatenate: one file holds every episode's recording."""
         self._wait_closed()
+        assert self.save is not None
         if len(self._parts) == 1:
             self._parts[0].replace(self.save)
             return

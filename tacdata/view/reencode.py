@@ -55,14 +55,15 @@ def _add_stream(out: av.container.OutputContainer, fps: float, *, width: int, he
             if name == "libsvtav1"
             else {"cpu-used": "8", "crf": str(AV1_CRF), "usage": "realtime", "lag-in-frames": "0"}
         )
+        options["g"] = str(gop)
         try:
             stream = out.add_stream(name, rate=rate, options=options)
         except (av.error.FFmpegError, ValueError) as exc:  # encoder not built into this PyAV
             errors.append(f"{name}: {exc}")
             continue
+        assert isinstance(stream, av.VideoStream)
         stream.width, stream.height = width - width % 2, height - height % 2
         stream.pix_fmt = "yuv420p"
-        stream.codec_context.gop_size = gop
         return stream
     raise DecodeError(f"no AV1 encoder in PyAV's FFmpeg ({'; '.join(errors)}); use --hevc keep")
 

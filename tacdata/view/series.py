@@ -128,7 +128,7 @@ def log_points(
     *,
     name: str,
     color: tuple[int, int, int],
-    marker: str = "cross",
+    marker: rr.components.MarkerShapeLike = "cross",
     size: float = 4.0,
 ) -> SeriesExtent:
     """Log an ``(N,)`` array as one series of markers (no connecting line)."""
