@@ -3,14 +3,13 @@
 One video frame per control step holds every view (DESIGN.md). Visual views are resized,
 aspect preserved, to *cover* their tile and centre-cropped; tactile views are *stretched*
 to theirs (a tactile image is a whole sensor readout, nothing may be cropped away). The
-layout is data: it is stored with each dataset (``meta/tacdata.json``) so the training side
+layout is data: it is stored with each dataset (:mod:`tacdata.dataset.format`) so the training side
 can crop tiles back out and locate tactile tokens.
 """
 
 from __future__ import annotations
 
 import enum
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from tacdata.errors import DatasetError, SchemaError
+from tacdata.dataset.format import LEGACY_META_FILE
+from tacdata.errors import SchemaError
 from tacdata.video.scale import resize_image
 
 __all__ = [
@@ -35,8 +35,9 @@ __all__ = [
     "scaled_size",
 ]
 
-#: Where tacdata stores its own metadata inside a LeRobot dataset.
-META_FILE = "meta/tacdata.json"
+#: Deprecated alias of :data:`tacdata.dataset.format.LEGACY_META_FILE` (read datasets through
+#: :class:`tacdata.dataset.TacdataDataset`).
+META_FILE = LEGACY_META_FILE
 #: Upstream encodes visual and tactile parts in separate VAE passes split at the seam, which
 #: must sit on a 32-pixel boundary (VAE stride 16 x DiT patch 2).
 SEAM_ALIGN = 32
@@ -300,14 +301,7 @@ def crop_tile(canvas: np.ndarray, tile: Tile) -> np.ndarray:
 
 
 def load_layout(dataset_root: Path) -> CanvasLayout:
-    """Read the canvas layout stored in a tacdata dataset's ``meta/tacdata.json``."""
-    path = Path(dataset_root) / META_FILE
-    try:
-        data = json.loads(path.read_text())
-        return CanvasLayout.from_dict(data["canvas"])
-    except FileNotFoundError:
-        raise DatasetError(
-            f"no {META_FILE}: not a tacdata dataset (was it written by `tacdata ingest`?)", file=path
-        ) from None
-    except (json.JSONDecodeError, KeyError) as exc:
-        raise DatasetError(f"{META_FILE} is unreadable or has no canvas layout ({exc!r})", file=path) from exc
+    """The canvas layout stored with a tacdata dataset (:meth:`TacdataDataset.require_layout`)."""
+    from tacdata.dataset.reader import TacdataDataset
+
+    return TacdataDataset.open(Path(dataset_root)).require_layout()

@@ -1,17 +1,67 @@
-"""Reading, checking and summarising LeRobot datasets (tacdata's and third-party ones)."""
+"""The owner of tacdata's on-disk format, and checks and summaries of LeRobot datasets.
 
-from tacdata.dataset.check import check_dataset
-from tacdata.dataset.info import dataset_info, format_info
-from tacdata.dataset.meta import DatasetMeta, read_meta
-from tacdata.dataset.report import CheckReport, Finding, Level
+:class:`TacdataDataset` reads a dataset (metadata, canvas layout, video features, episodes
+and their video segments, provenance), :class:`TacdataWriter` creates one or appends to it,
+:mod:`tacdata.dataset.format` names every file, key and column, and
+:mod:`tacdata.dataset.lerobot` holds every use of LeRobot's internals. Names are imported on
+first use, so that low-level modules (``tacdata.canvas``, ...) may use the format constants.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from tacdata.dataset.check import check_dataset
+    from tacdata.dataset.features import TactileMode, VideoFeature, VideoKind
+    from tacdata.dataset.info import dataset_info, format_info
+    from tacdata.dataset.meta import DatasetMeta, read_meta
+    from tacdata.dataset.provenance import EpisodeProvenance
+    from tacdata.dataset.reader import Episode, TacdataDataset
+    from tacdata.dataset.report import CheckReport, Finding, Level
+    from tacdata.dataset.writer import NewEpisode, TacdataWriter
 
 __all__ = [
     "CheckReport",
     "DatasetMeta",
+    "Episode",
+    "EpisodeProvenance",
     "Finding",
     "Level",
+    "NewEpisode",
+    "TacdataDataset",
+    "TacdataWriter",
+    "TactileMode",
+    "VideoFeature",
+    "VideoKind",
     "check_dataset",
     "dataset_info",
     "format_info",
     "read_meta",
 ]
+
+_WHERE = {
+    "CheckReport": "report",
+    "DatasetMeta": "meta",
+    "Episode": "reader",
+    "EpisodeProvenance": "provenance",
+    "Finding": "report",
+    "Level": "report",
+    "NewEpisode": "writer",
+    "TacdataDataset": "reader",
+    "TacdataWriter": "writer",
+    "TactileMode": "features",
+    "VideoFeature": "features",
+    "VideoKind": "features",
+    "check_dataset": "check",
+    "dataset_info": "info",
+    "format_info": "info",
+    "read_meta": "meta",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'tacdata.dataset' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"tacdata.dataset.{_WHERE[name]}"), name)

@@ -3,25 +3,28 @@
 Checks, in order: metadata readable and format v3.0; episode/frame counts agree across
 ``info.json``, the episode table and the data files; frame indices and timestamps regular;
 every episode's decoded frame count per video feature equals its row count; stats present;
-the canvas layout (``meta/tacdata.json``) present and consistent with the canvas feature;
+the canvas layout (stored in the canvas feature's entry of ``info.json``) present and
+consistent with the canvas feature, and per-episode provenance kept;
 and finally that ``LeRobotDataset`` itself loads it and decodes each episode's first and
 last frame.
 """
 
 from __future__ import annotations
 
-import os
 from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tacdata.canvas import CanvasLayout
-from tacdata.dataset.meta import DatasetMeta, read_meta
+from tacdata.dataset.features import VideoKind
+from tacdata.dataset.format import INFO_FILE, V30, convert_command
+from tacdata.dataset.meta import DatasetMeta
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.report import CheckReport
 from tacdata.errors import DatasetError, TacdataError
-from tacdata.video.segment import VideoSegment, video_segment
+from tacdata.video.segment import VideoSegment
 
 __all__ = ["check_dataset"]
 
@@ -41,10 +44,11 @@ def check_dataset(
     """
     report = CheckReport(root=Path(root))
     try:
-        meta = read_meta(Path(root))
+        dataset = TacdataDataset.open(Path(root), any_version=True)
     except TacdataError as exc:
         report.error("meta", exc.message, file=exc.file)
         return report
+    meta = dataset.meta
     report.checked.append("meta")
     report.summary.update(
         {
@@ -56,21 +60,21 @@ def check_dataset(
             "video features": ", ".join(meta.video_keys) or "none",
         }
     )
-    if meta.version != "v3.0":
+    if meta.version != V30:
         report.error(
             "version",
-            f"codebase_version is {meta.version}; lerobot 0.4.4 reads only v3.0 (convert it with "
-            "`python -m lerobot.datasets.v30.convert_dataset_v21_to_v30`)",
-            file="meta/info.json",
+            f"this is LeRobot {meta.version}; lerobot 0.4.4 reads only v3.0: convert it with LeRobot's "
+            f"converter ({convert_command(meta.root)})",
+            file=INFO_FILE,
         )
         _check_counts(meta, report)
         _check_v2_files(meta, report)
         return report
     _check_counts(meta, report)
     rows = _check_data(meta, report)
-    _check_videos(meta, report, rows, decode=decode)
+    _check_videos(dataset, report, rows, decode=decode)
     _check_stats(meta, report)
-    _check_canvas(meta, report)
+    _check_canvas(dataset, report)
     if load:
         _check_load(meta, report, repo_id)
     return report
@@ -196,14 +200,21 @@ def _check_data(meta: DatasetMeta, report: CheckReport) -> dict[int, int]:
     return rows
 
 
-def _check_videos(meta: DatasetMeta, report: CheckReport, rows: dict[int, int], *, decode: bool) -> None:
+def _check_videos(
+    dataset: TacdataDataset, report: CheckReport, rows: dict[int, int], *, decode: bool
+) -> None:
     report.checked.append("videos")
-    fps = meta.fps or 1.0
+    meta = dataset.meta
+    try:
+        episodes = dataset.episodes
+    except DatasetError:
+        return  # reported by the counts check
     for key in meta.video_keys:
-        by_file: dict[str, list[tuple[dict[str, Any], VideoSegment]]] = defaultdict(list)
-        for e in meta.episodes:
+        by_file: dict[str, list[tuple[Mapping[str, Any], VideoSegment]]] = defaultdict(list)
+        for ep in episodes:
+            e = ep.row
             try:
-                segment = video_segment(meta.root, meta.info, e, key, fps=fps)
+                segment = dataset.segment(ep, key)
             except DatasetError:
                 report.error(
                     "videos", "episode has no video file reference", episode=e["episode_index"], feature=key
@@ -291,57 +302,75 @@ def _check_stats(meta: DatasetMeta, report: CheckReport) -> None:
             report.error("stats", "statistics contain NaN or infinite values", feature=key)
 
 
-def _check_canvas(meta: DatasetMeta, report: CheckReport) -> None:
+def _check_canvas(dataset: TacdataDataset, report: CheckReport) -> None:
     report.checked.append("canvas")
-    tac = meta.tacdata
-    if tac is None:
-        report.warn("canvas", "no meta/tacdata.json: not written by tacdata, so no canvas layout to check")
+    if not dataset.is_tacdata:
+        report.warn(
+            "canvas", "no tacdata canvas layout in meta/info.json: not written by tacdata, nothing to check"
+        )
         return
-    if "canvas" in tac and tac["canvas"] is None:  # a rig without a canvas (schema has none)
-        videos = sorted(tac.get("video_features") or {})
-        report.summary["canvas"] = f"none ({len(videos)} view features)" if videos else "none (numeric only)"
+    for name, video in dataset.videos.items():
+        if video.kind is VideoKind.TACTILE and "tactile" not in name:
+            report.error(
+                "canvas", "tactile view feature name lacks 'tactile' (upstream loaders need it)", feature=name
+            )
+    _check_provenance(dataset, report)
+    key = dataset.canvas_key
+    if key is None:  # a rig without a canvas (its schema has none)
+        views = len(dataset.videos)
+        report.summary["canvas"] = f"none ({views} view features)" if views else "none (numeric only)"
         return
     try:
-        layout = CanvasLayout.from_dict(tac["canvas"])
-    except (KeyError, TypeError, TacdataError) as exc:
-        report.error("canvas", f"canvas layout missing or invalid ({exc})", file="meta/tacdata.json")
+        layout = dataset.require_layout()
+    except TacdataError as exc:
+        report.error("canvas", f"canvas layout missing or invalid ({exc.message})", file=INFO_FILE)
         return
-    key = tac.get("canvas_key", "observation.images.canvas")
-    ft = meta.features.get(key)
-    if ft is None:
-        report.error("canvas", "the canvas feature named in tacdata.json is not in info.json", feature=key)
-        return
-    shape = tuple(ft.get("shape") or ())
+    shape = tuple(dataset.features[key].get("shape") or ())
     if shape[:2] != (layout.height, layout.width):
         report.error(
             "canvas",
             f"feature shape {shape} does not match the {layout.height}x{layout.width} layout",
             feature=key,
         )
-    for name, vf in (tac.get("video_features") or {}).items():
-        if name not in meta.features:
-            report.error("canvas", "video feature listed in tacdata.json is not in info.json", feature=name)
-        elif vf.get("kind") == "tactile" and "tactile" not in name:
-            report.error(
-                "canvas", "tactile view feature name lacks 'tactile' (upstream loaders need it)", feature=name
-            )
-    n = len(tac.get("episodes") or [])
-    if n != len(meta.episodes):
-        report.error("canvas", f"tacdata.json records {n} episodes, the dataset has {len(meta.episodes)}")
     report.summary["canvas"] = (
         f"{layout.height}x{layout.width}, {len(layout.tiles)} tiles, seam x={layout.seam_x}"
     )
 
 
+def _check_provenance(dataset: TacdataDataset, report: CheckReport) -> None:
+    try:
+        missing = dataset.missing_provenance()
+    except DatasetError:
+        return  # no episodes: reported by the counts check
+    if missing:
+        report.warn(
+            "provenance",
+            f"{len(missing)} of {len(dataset.episodes)} episodes have no provenance (source id, hash, "
+            f"alignment report; episodes {_ranges(missing)}): a LeRobot edit (delete_episodes, split) "
+            "rebuilt meta/episodes without tacdata's columns; layout and video descriptions are intact",
+        )
+
+
+def _ranges(indices: list[int]) -> str:
+    """``0-3, 7, 9-10``: episode indices as compact ranges."""
+    parts: list[str] = []
+    start = prev = indices[0]
+    for i in [*indices[1:], None]:
+        if i is not None and i == prev + 1:
+            prev = i
+            continue
+        parts.append(f"{start}-{prev}" if prev > start else f"{start}")
+        if i is not None:
+            start = prev = i
+    return ", ".join(parts)
+
+
 def _check_load(meta: DatasetMeta, report: CheckReport, repo_id: str) -> None:
     report.checked.append("load")
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
     try:
-        import datasets
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from tacdata.dataset import lerobot
 
-        datasets.disable_progress_bars()
-        ds = LeRobotDataset(repo_id, root=meta.root, video_backend="pyav")
+        ds = lerobot.load_dataset(meta.root, repo_id=repo_id, video_backend="pyav")
     except Exception as exc:  # LeRobot raises many unrelated types
         why = f"{type(exc).__name__}: {_short(exc)}"
         if type(exc).__name__ == "OfflineModeIsEnabled":

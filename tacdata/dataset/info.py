@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from tacdata.dataset.meta import read_meta
+from tacdata.dataset.provenance import EpisodeProvenance
+from tacdata.dataset.reader import TacdataDataset
 
 __all__ = ["dataset_info", "format_info"]
 
@@ -16,7 +17,8 @@ def dataset_info(root: Path) -> dict[str, Any]:
     Raises:
         DatasetError: ``meta/info.json`` is missing or unreadable.
     """
-    meta = read_meta(Path(root))
+    dataset = TacdataDataset.open(Path(root))
+    meta = dataset.meta
     features = {
         k: {"dtype": f.get("dtype"), "shape": list(f.get("shape") or []), "names": f.get("names")}
         for k, f in meta.features.items()
@@ -32,28 +34,37 @@ def dataset_info(root: Path) -> dict[str, Any]:
         "tasks": meta.tasks,
         "features": features,
     }
-    tac = meta.tacdata
-    if tac is not None:
-        info["tacdata_version"] = tac.get("tacdata_version")
-        info["canvas"] = tac.get("canvas")
-        info["canvas_key"] = tac.get("canvas_key")
-        info["video_features"] = tac.get("video_features")
-        info["schema"] = (tac.get("schema") or {}).get("name")
-        info["per_episode"] = [_episode_summary(e) for e in tac.get("episodes") or []]
+    if dataset.is_tacdata:
+        layout, schema = dataset.layout, dataset.schema
+        info["canvas"] = layout.to_dict() if layout is not None else None
+        info["canvas_key"] = dataset.canvas_key
+        info["video_features"] = {k: v.describe() for k, v in dataset.videos.items()}
+        info["schema"] = schema.name if schema is not None else None
+        per_episode = []
+        for ep in dataset.episodes:
+            prov = dataset.provenance(ep)
+            per_episode.append(_episode_summary(ep.index, ep.length, prov))
+        info["per_episode"] = per_episode
+        versions = [p["tacdata_version"] for p in per_episode if p.get("tacdata_version")]
+        info["tacdata_version"] = versions[-1] if versions else None
     return info
 
 
-def _episode_summary(ep: dict[str, Any]) -> dict[str, Any]:
-    streams = (ep.get("alignment") or {}).get("streams") or {}
+def _episode_summary(index: int, length: int, prov: EpisodeProvenance | None) -> dict[str, Any]:
+    if prov is None:
+        return {"episode_index": index, "length": length, "source_id": None, "provenance": False}
+    streams = prov.alignment.get("streams") or {}
     return {
-        "episode_index": ep.get("episode_index"),
-        "source_id": ep.get("source_id"),
-        "length": ep.get("length"),
-        "task": ep.get("task"),
+        "episode_index": index,
+        "source_id": prov.source_id,
+        "length": length,
+        "task": prov.task,
         "held": sum(int(s.get("held") or 0) for s in streams.values()),
         "dropped": sum(int(s.get("dropped") or 0) for s in streams.values()),
         "max_offset_ms": max((float(s.get("max_offset_ms") or 0) for s in streams.values()), default=0.0),
-        "warnings": len(ep.get("warnings") or []),
+        "warnings": len(prov.warnings),
+        "tacdata_version": prov.tacdata_version,
+        "provenance": True,
     }
 
 
@@ -91,6 +102,9 @@ def format_info(info: dict[str, Any]) -> str:
     if info.get("per_episode"):
         lines.append("alignment (per episode: held / dropped frames over all streams, max offset)")
         for e in info["per_episode"]:
+            if not e["provenance"]:
+                lines.append(f"  {e['episode_index']:>4}  {e['length']} frames  (provenance not kept)")
+                continue
             lines.append(
                 f"  {e['episode_index']:>4}  {e['source_id']}  {e['length']} frames  held {e['held']}  "
                 f"dropped {e['dropped']}  max {e['max_offset_ms']:.1f} ms"

@@ -14,6 +14,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
+from tacdata.dataset.format import LEGACY_META_FILE
 from tacdata.errors import DatasetError
 
 __all__ = ["DatasetMeta", "read_meta"]
@@ -21,7 +22,10 @@ __all__ = ["DatasetMeta", "read_meta"]
 
 @dataclass(frozen=True)
 class DatasetMeta:
-    """What the metadata files say: ``info.json``, the episode table, tasks and stats."""
+    """What the metadata files say: ``info.json``, the episode table, tasks and stats.
+
+    ``episodes`` holds the rows of ``meta/episodes`` without their per-episode statistics.
+    """
 
     root: Path
     info: dict[str, Any]
@@ -73,7 +77,8 @@ def read_meta(root: Path) -> DatasetMeta:
     if str(info.get("codebase_version", "")).startswith("v3"):
         for path in sorted((root / "meta" / "episodes").glob("*/*.parquet")):
             try:
-                episodes += pq.read_table(path).to_pylist()
+                columns = [c for c in pq.read_schema(path).names if not c.startswith("stats/")]
+                episodes += pq.read_table(path, columns=columns).to_pylist()
             except Exception as exc:  # pyarrow raises ArrowInvalid, OSError, ...
                 raise DatasetError(f"episode metadata is unreadable ({exc})", file=path) from exc
         tasks_path = root / "meta" / "tasks.parquet"
@@ -85,7 +90,7 @@ def read_meta(root: Path) -> DatasetMeta:
         tasks = [str(t.get("task")) for t in _jsonl(root / "meta" / "tasks.jsonl")]
     stats_path = root / "meta" / "stats.json"
     stats = _json(stats_path) if stats_path.is_file() else None
-    tac_path = root / "meta" / "tacdata.json"
+    tac_path = root / LEGACY_META_FILE
     tacdata = _json(tac_path) if tac_path.is_file() else None
     return DatasetMeta(root=root, info=info, episodes=episodes, tasks=tasks, stats=stats, tacdata=tacdata)
 

@@ -201,7 +201,7 @@ def _stage(
         if writer is not None:
             copy[f.key] = writer
         else:
-            warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.settings.codec}")
+            warnings.append(f"{f.key}: copy mode not possible ({why}); re-encoded with {f.encoding.codec}")
     stats = {f.key: VideoSampler(n) for f in features}
     sizes = _decode_sizes(schema, features, views) if _scale_in_decoder(options) else {}
     cursors = {
@@ -347,7 +347,7 @@ def _encode_all(
                     h, w = image.shape[:2]
                     path = folder / f"{_safe(f.key)}.mp4"
                     enc = encoders[f.key] = VideoEncoder(
-                        path, width=w, height=h, fps=schema.fps, settings=f.settings
+                        path, width=w, height=h, fps=schema.fps, settings=f.encoding
                     )
                 enc.write(image)
                 timings[f"encode {f.key}"] += clock() - t0

@@ -2,59 +2,12 @@
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
-from typing import Any
 
+from tacdata.dataset.features import TactileMode, VideoFeature, VideoKind
 from tacdata.video.encode import VideoSettings
 
 __all__ = ["IngestOptions", "TactileMode", "VideoFeature", "VideoKind"]
-
-
-class VideoKind(enum.StrEnum):
-    """What a video feature shows."""
-
-    CANVAS = "canvas"
-    VISUAL = "visual"
-    TACTILE = "tactile"
-
-
-class TactileMode(enum.StrEnum):
-    """How tactile view features are stored."""
-
-    ENCODE = "encode"  # decode and re-encode with the tactile settings
-    COPY = "copy"  # remux the source bitstream where frames map 1:1 onto the clock
-
-
-@dataclass(frozen=True)
-class VideoFeature:
-    """One video feature of the dataset: key, kind, source view (or canvas) and settings."""
-
-    key: str
-    kind: VideoKind
-    source: str
-    settings: VideoSettings
-    mode: TactileMode = TactileMode.ENCODE
-
-    def describe(self) -> dict[str, Any]:
-        """The ``video_features`` entry of ``meta/tacdata.json``.
-
-        In copy mode the stored stream is the source bitstream (its own codec and keyframes);
-        ``codec``, ``gop`` and ``crf`` then describe the re-encode used for episodes whose
-        frames do not map 1:1, and ``stored`` says so.
-        """
-        entry: dict[str, Any] = {
-            "kind": self.kind.value,
-            "source": self.source,
-            "codec": self.settings.codec,
-            "gop": self.settings.gop,
-            "crf": self.settings.crf,
-            "pix_fmt": self.settings.pix_fmt,
-            "mode": self.mode.value,
-        }
-        if self.mode is TactileMode.COPY:
-            entry["stored"] = "source bitstream; codec/gop/crf only where an episode is re-encoded"
-        return entry
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,8 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from tacdata.dataset.format import BOOKKEEPING_FEATURES, is_dataset
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError, SourceError, TacdataError
 from tacdata.executor import Executor, LocalExecutor
 from tacdata.faults import fault_point
@@ -29,7 +31,7 @@ from tacdata.ingest.provenance import source_provenance
 from tacdata.ingest.result import IngestResult, WrittenEpisode
 from tacdata.ingest.stage import StageJob, stage_job
 from tacdata.ingest.txn import Transaction, sidecar
-from tacdata.ingest.writer import DatasetWriter, read_tacdata_meta
+from tacdata.ingest.writer import DatasetWriter
 from tacdata.lock import dataset_lock, resolve_output
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
@@ -234,17 +236,24 @@ def _check_output(out: Path, opts: IngestOptions) -> bool:
         raise DatasetError(f"output {out} exists and is not a folder; choose another --out", file=out)
     if not any(out.iterdir()):
         return True
-    is_lerobot = (out / "meta" / "info.json").is_file()
+    is_lerobot = is_dataset(out)
     if opts.overwrite:
         if not is_lerobot:
             raise DatasetError(
                 f"refusing to overwrite {out}: it is not a LeRobot dataset (no meta/info.json)", file=out
             )
         return True
-    if read_tacdata_meta(out) is None:
-        what = "a LeRobot dataset not written by tacdata" if is_lerobot else "not a dataset"
+    if not is_lerobot:
         raise DatasetError(
-            f"output {out} exists and is {what}; pass --overwrite to replace it or choose another --out",
+            f"output {out} exists and is not a dataset; pass --overwrite to replace it or choose another "
+            "--out",
+            file=out,
+        )
+    dataset = TacdataDataset.open(out)
+    if not dataset.is_tacdata:
+        raise DatasetError(
+            f"output {out} exists and is a LeRobot dataset not written by tacdata; pass --overwrite to "
+            "replace it or choose another --out",
             file=out,
         )
     return False
@@ -252,14 +261,7 @@ def _check_output(out: Path, opts: IngestOptions) -> bool:
 
 def _check_features(out: Path, schema: RigSchema, videos: list[VideoFeature]) -> None:
     """Refuse to append when the run would write other features than the dataset has."""
-    info = json.loads((out / "meta" / "info.json").read_text())
-    have = set(info.get("features", {})) - {
-        "timestamp",
-        "frame_index",
-        "episode_index",
-        "index",
-        "task_index",
-    }
+    have = set(TacdataDataset.open(out).features) - BOOKKEEPING_FEATURES
     want = set(schema.features) | {v.key for v in videos}
     if have != want:
         missing, extra = sorted(want - have), sorted(have - want)
@@ -272,14 +274,17 @@ def _check_features(out: Path, schema: RigSchema, videos: list[VideoFeature]) ->
 
 
 def _known_hashes(out: Path) -> set[str]:
-    meta = read_tacdata_meta(out) or {}
-    return {e.get("source_hash", "") for e in meta.get("episodes", [])}
+    return TacdataDataset.open(out).source_hashes()
 
 
 def _changed_sources(out: Path, jobs: list[StageJob]) -> list[str]:
     """Warnings for episodes whose id is in the dataset already but whose files changed."""
-    meta = read_tacdata_meta(out) or {}
-    before = {e.get("source_id"): e.get("episode_index") for e in meta.get("episodes", [])}
+    dataset = TacdataDataset.open(out)
+    before: dict[str, int] = {}
+    for ep in dataset.episodes:
+        prov = dataset.provenance(ep)
+        if prov is not None:
+            before[prov.source_id] = ep.index
     return [
         f"{j.reader.episode_id}: already in the dataset as episode {before[j.reader.episode_id]} but its "
         "files changed since; it is appended again as a new episode"

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from tacdata.cli.main import app
 from tacdata.dataset import check_dataset, dataset_info, format_info
+from tacdata.dataset.format import FEATURE_ENTRY
 from tacdata.ingest import IngestResult
 
 runner = CliRunner()
@@ -37,10 +38,8 @@ def test_check_reports_missing_frames_and_layout_mismatch(
     full_dataset: tuple[Path, IngestResult], tmp_path: Path
 ) -> None:
     out = _copy(full_dataset[0], tmp_path)
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    meta["canvas"]["width"] = 768
-    (out / "meta" / "tacdata.json").write_text(json.dumps(meta))
     info = json.loads((out / "meta" / "info.json").read_text())
+    info["features"]["observation.images.canvas"][FEATURE_ENTRY]["layout"]["width"] = 768
     info["total_episodes"] = 7
     (out / "meta" / "info.json").write_text(json.dumps(info))
     video = next((out / "videos" / "observation.images.third_view").glob("*/*.mp4"))
@@ -109,7 +108,8 @@ def test_check_real_v30_dataset_with_missing_videos(external: Path) -> None:
 def test_check_real_v21_dataset(external: Path) -> None:
     report = check_dataset(external / "lerobot-v21-unitree-g1")
     text = report.to_text()
-    assert "codebase_version is v2.1; lerobot 0.4.4 reads only v3.0" in text
+    assert "this is LeRobot v2.1; lerobot 0.4.4 reads only v3.0: convert it with LeRobot's converter" in text
+    assert "convert_dataset_v21_to_v30 --repo-id=lerobot-v21-unitree-g1 --root=" in text
     assert "data files missing for 99 of 100 listed episodes (present: 1" in text
     result = runner.invoke(app, ["check", str(external / "lerobot-v21-unitree-g1")])
     assert result.exit_code == 1

@@ -15,6 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from tacdata.dataset.format import FEATURE_ENTRY
 from tacdata.schema import default_schema, load_schema
 from tests.conftest import REPO
 
@@ -75,6 +76,9 @@ def test_same_dataset_from_every_format(
         assert np.array_equal(got[column], values), column
     info_ref = json.loads((folder_dataset / "meta" / "info.json").read_text())
     info = json.loads((out / "meta" / "info.json").read_text())
+    # the same features, but each with its own rig schema (its source section differs)
+    for features in (info["features"], info_ref["features"]):
+        features["observation.images.canvas"][FEATURE_ENTRY].pop("schema")
     assert info["features"] == info_ref["features"]
     assert (
         pq.read_table(out / "meta" / "tasks.parquet").to_pydict()

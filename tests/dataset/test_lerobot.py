@@ -1,4 +1,4 @@
-"""The writer's one departure from LeRobot's path: ``embed_images`` skipped where it is a no-op."""
+"""The writer's one departure from LeRobot's path (tacdata.dataset.lerobot): no-op embed_images skipped."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import datasets
 import numpy as np
 
-from tacdata.ingest.writer import _images_embedded_only_if_any
+from tacdata.dataset.lerobot import _images_embedded_only_if_any
 
 
 def _rows() -> datasets.Dataset:

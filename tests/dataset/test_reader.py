@@ -1,0 +1,103 @@
+"""The format owner: ``TacdataDataset`` reads what ingest wrote, where LeRobot's tools keep it."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+from pathlib import Path
+
+import pytest
+
+from tacdata.dataset import TacdataDataset, VideoKind
+from tacdata.dataset.format import FEATURE_ENTRY, INFO_FILE, SOURCE_HASH_COLUMN
+from tacdata.errors import DatasetError
+from tacdata.ingest import IngestResult
+from tacdata.schema import default_schema
+
+
+def test_reads_layout_videos_episodes_segments_and_provenance(
+    full_dataset: tuple[Path, IngestResult],
+) -> None:
+    out, result = full_dataset
+    ds = TacdataDataset.open(out)
+    assert ds.is_tacdata and ds.version == "v3.0" and ds.fps == 30
+    assert ds.require_layout().to_dict() == default_schema().canvas_layout.to_dict()
+    assert ds.canvas_key == "observation.images.canvas"
+    assert ds.schema is not None and ds.schema.name == "flexiv_intac"
+    kinds = {k: v.kind for k, v in ds.videos.items()}
+    assert kinds["observation.images.canvas"] is VideoKind.CANVAS
+    assert kinds["observation.images.left_wrist_left_tactile"] is VideoKind.TACTILE
+    assert kinds["observation.images.third_view"] is VideoKind.VISUAL
+    assert ds.videos["observation.images.canvas"].shape == (256, 640)
+    assert [v.source for v in ds.tactile_features()] == [
+        "left_wrist_left_tactile",
+        "left_wrist_right_tactile",
+    ]
+    assert [e.index for e in ds.episodes] == [0, 1, 2]
+    assert sum(e.length for e in ds.episodes) == result.frames == ds.total_frames
+    ep = ds.episode(1)
+    assert ep.start == ds.episodes[0].length and ep.task.startswith("Pick up the plug")
+    segment = ds.segment(ep, "observation.images.canvas")
+    assert segment.path.is_file() and segment.stop_s > segment.start_s > 0
+    assert ds.data_path(ep).is_file()
+    written = {w["episode_index"]: w["source_id"] for w in result.written}
+    for e in ds.episodes:
+        prov = ds.provenance(e)
+        assert prov is not None and prov.source_id == written[e.index]
+        assert len(prov.source_hash) == 64 and prov.files and prov.alignment["streams"]
+    assert ds.missing_provenance() == []
+    # the facts sit where LeRobot's tools keep them: feature entries and episode columns
+    info = json.loads((out / INFO_FILE).read_text())
+    assert "layout" in info["features"]["observation.images.canvas"][FEATURE_ENTRY]
+    assert SOURCE_HASH_COLUMN in ep.row
+    with pytest.raises(
+        DatasetError, match=r"episode 7 does not exist; the dataset has 3 episodes \(episode_index 0-2\)"
+    ):
+        ds.episode(7)
+
+
+@pytest.mark.external
+def test_v21_dataset_names_lerobots_converter(external: Path) -> None:
+    root = external / "lerobot-v21-unitree-g1"
+    with pytest.raises(DatasetError, match=r"this is LeRobot v2\.1;") as err:
+        TacdataDataset.open(root)
+    assert (
+        "python -m lerobot.datasets.v30.convert_dataset_v21_to_v30 "
+        f"--repo-id=lerobot-v21-unitree-g1 --root={root.resolve().parent} --push-to-hub=false"
+    ) in str(err.value)
+    assert TacdataDataset.open(root, any_version=True).version == "v2.1"
+
+
+def test_other_lerobot_version_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    from tacdata.dataset import lerobot
+
+    real = importlib.metadata.version
+    monkeypatch.setattr(
+        importlib.metadata, "version", lambda name: "0.5.1" if name == "lerobot" else real(name)
+    )
+    with pytest.raises(DatasetError, match=r"lerobot 0.5.1 is installed, but tacdata .* lerobot 0.4.4"):
+        lerobot.check_lerobot_version()
+
+
+def test_schema_anchors_on_canvas_else_first_video_else_first_numeric() -> None:
+    from tacdata.canvas import CanvasLayout
+    from tacdata.dataset.features import VideoFeature
+    from tacdata.dataset.format import anchor_key
+    from tacdata.dataset.writer import dataset_features
+
+    numeric = {"observation.state": {"dtype": "float32", "shape": (8,), "names": None}}
+    layout = CanvasLayout.from_dict(default_schema().canvas_layout.to_dict())
+    canvas = VideoFeature("observation.images.canvas", VideoKind.CANVAS, "canvas", shape=(256, 640))
+    view = VideoFeature("observation.images.wrist", VideoKind.VISUAL, "wrist", shape=(96, 128))
+    cases = [
+        ([view, canvas], layout, "observation.images.canvas"),
+        ([view], None, "observation.images.wrist"),
+    ]
+    cases.append(([], None, "observation.state"))
+    for videos, lay, anchor in cases:
+        features = dataset_features(numeric, videos, layout=lay, schema={"name": "rig"})
+        assert anchor_key(features) == anchor
+        holders = [k for k, f in features.items() if "schema" in f.get(FEATURE_ENTRY, {})]
+        assert holders == [anchor]
+    with pytest.raises(DatasetError, match="without a layout"):
+        dataset_features(numeric, [canvas], layout=None, schema={})
