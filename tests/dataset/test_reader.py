@@ -40,7 +40,7 @@ def test_reads_layout_videos_episodes_segments_and_provenance(
     segment = ds.segment(ep, "observation.images.canvas")
     assert segment.path.is_file() and segment.stop_s > segment.start_s > 0
     assert ds.data_path(ep).is_file()
-    written = {w["episode_index"]: w["source_id"] for w in result.written}
+    written = {w.episode_index: w.source_id for w in result.written}
     for e in ds.episodes:
         prov = ds.provenance(e)
         assert prov is not None and prov.source_id == written[e.index]
