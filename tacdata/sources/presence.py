@@ -20,6 +20,7 @@ __all__ = ["nearest_names", "require_streams"]
 
 #: At most this many names are listed in an error (a bag may hold a hundred topics).
 _SHOWN = 5
+_ORDER = ("tactile", "camera", "table")
 
 
 def nearest_names(name: str, have: Iterable[str], *, limit: int = _SHOWN) -> str:
@@ -42,6 +43,8 @@ def require_streams(reader: EpisodeReader, schema: RigSchema) -> None:
     """
     have = {s.name: s for s in reader.streams()}
     missing = [s for s in schema.streams.values() if not s.optional and s.key not in have]
+    # tactile streams first: a recording without them is not a recording of a tactile rig
+    missing.sort(key=lambda s: _ORDER.index(s.kind.value))
     if not missing:
         return
     first = missing[0]
