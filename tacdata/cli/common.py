@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 from tqdm import tqdm
@@ -22,6 +22,7 @@ __all__ = [
     "choose_executor",
     "fail",
     "progress_bar",
+    "tick",
 ]
 
 EXIT_FAILED = 1  # the work ran and found problems
@@ -35,7 +36,12 @@ def fail(exc: TacdataError, code: int = EXIT_USAGE) -> NoReturn:
     raise typer.Exit(code)
 
 
-def progress_bar(total: int | None, desc: str, unit: str = "it") -> tqdm:
+def tick(bar: tqdm[Any]) -> None:
+    """One step of ``bar`` (a progress callback that returns nothing)."""
+    bar.update(1)
+
+
+def progress_bar(total: int | None, desc: str, unit: str = "it") -> tqdm[Any]:
     """A tqdm bar on stderr; silent when stderr is not a terminal (logs, CI)."""
     return tqdm(
         total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=False, disable=None

@@ -85,7 +85,8 @@ def _register_optional() -> None:
     """Attach command modules that exist; each registers itself on ``app``."""
     import importlib
 
-    commands = ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train", "ray", "pipeline")
+    commands: tuple[str, ...] = ("ingest", "check", "info", "schema", "phases", "view", "inspect", "train")
+    commands += ("ray", "pipeline")
     commands += ("open",)  # `tacdata open FILE.rrd`: the native viewer with its ffmpeg
     commands += ("audit",)  # `tacdata audit`: the Q2 diagnostic plus the tactile data audit
     for name in commands:

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import fail, progress_bar
+from tacdata.cli.common import fail, progress_bar, tick
 from tacdata.errors import TacdataError
 
 
@@ -105,7 +105,7 @@ def synth(
             tactile_faults=tuple(parse_fault(f) for f in fault),
         )
         with progress_bar(total=len(tasks) * episodes, desc="synth", unit="ep") as bar:
-            truths = record_session(out, config, workers=workers, progress=lambda t: bar.update(1))
+            truths = record_session(out, config, workers=workers, progress=lambda _: tick(bar))
     except TacdataError as exc:
         fail(exc)
     for fmt in export:

@@ -26,7 +26,8 @@ def _estimate_num_samples(
 
 def sample_indices(n: int) -> list[int]:
     """Frames LeRobot samples for the stats of an ``n``-frame episode."""
-    return np.round(np.linspace(0, n - 1, _estimate_num_samples(n))).astype(int).tolist()
+    indices: list[int] = np.round(np.linspace(0, n - 1, _estimate_num_samples(n))).astype(int).tolist()
+    return indices
 
 
 def _downsample(chw: np.ndarray, target: int = 150, threshold: int = 300) -> np.ndarray:

@@ -108,7 +108,8 @@ def filter_width(width_mm: np.ndarray, window: int) -> np.ndarray:
     w = np.asarray(width_mm, dtype=np.float64)
     if window <= 1 or len(w) == 0:
         return w.copy()
-    return median_filter(w, size=window, mode="nearest")
+    filtered: np.ndarray = median_filter(w, size=window, mode="nearest")
+    return filtered
 
 
 def find_movements(filtered_mm: np.ndarray, *, fps: float, options: PhaseOptions) -> list[Movement]:

@@ -80,7 +80,7 @@ class FramesWriter:
             return
         self._flush()
         self._writer.close()
-        self._writer = None  # type: ignore[assignment]
+        self._writer = None
         self._tmp.replace(self.path)
 
     def __enter__(self) -> FramesWriter:

@@ -96,7 +96,7 @@ def session_episodes(root: Path) -> list[EpisodeReader]:
     """The episodes of a folder session, through ``tacdata.sources``."""
     from tacdata.sources.folder.reader import FolderEpisode, discover_episodes
 
-    episodes = [FolderEpisode(p, root=root) for p in discover_episodes(root)]
+    episodes: list[EpisodeReader] = [FolderEpisode(p, root=root) for p in discover_episodes(root)]
     if not episodes:
         raise SourceError(f"no episodes under {root}; record one with `tacdata synth`", file=root)
     return episodes

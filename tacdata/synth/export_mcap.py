@@ -93,7 +93,7 @@ def _write(
             writer.add_message(
                 cid, log_time=item.log_ns, data=bytes(channel.serialize(item)), publish_time=item.publish_ns
             )
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]  # mcap's Writer.finish has no annotations
     tmp.replace(target)
 
 
@@ -107,7 +107,8 @@ class _RosChannels:
         msgtype = self._ros.msgtype(item)
         text, _ = self._ros.msgdef(msgtype)
         schema = writer.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
-        return writer.register_channel(topic=item.topic, message_encoding="cdr", schema_id=schema)
+        channel: int = writer.register_channel(topic=item.topic, message_encoding="cdr", schema_id=schema)
+        return channel
 
     def serialize(self, item: Outgoing) -> bytes | memoryview:
         return self._ros.serialize(item)
@@ -121,14 +122,19 @@ class _FoxgloveChannels:
             from mcap_protobuf.schema import register_schema
 
             schema = register_schema(writer, _proto_class(item.kind))
-            return writer.register_channel(topic=item.topic, message_encoding="protobuf", schema_id=schema)
+            channel: int = writer.register_channel(
+                topic=item.topic, message_encoding="protobuf", schema_id=schema
+            )
+            return channel
         msgtype = ROS_TYPES[item.kind]
         schema = writer.register_schema(name=msgtype, encoding="jsonschema", data=b"{}")
-        return writer.register_channel(topic=item.topic, message_encoding="json", schema_id=schema)
+        channel = writer.register_channel(topic=item.topic, message_encoding="json", schema_id=schema)
+        return channel  # noqa: RET504 (typed above: mcap's writer is untyped)
 
     def serialize(self, item: Outgoing) -> bytes:
         if item.kind in _FOXGLOVE_TYPES:
-            return _proto(item).SerializeToString()
+            data: bytes = _proto(item).SerializeToString()
+            return data
         return json.dumps(_json(item)).encode()
 
 

@@ -58,9 +58,12 @@ class RosMessages:
     def serialize(self, item: Outgoing) -> bytes | memoryview:
         """The item as a serialised ROS message."""
         msg = self.build(item)
+        data: bytes | memoryview
         if self.ros_version == 1:
-            return self.typestore.serialize_ros1(msg, ROS_TYPES[item.kind])
-        return self.typestore.serialize_cdr(msg, ROS_TYPES[item.kind])
+            data = self.typestore.serialize_ros1(msg, ROS_TYPES[item.kind])
+        else:
+            data = self.typestore.serialize_cdr(msg, ROS_TYPES[item.kind])
+        return data
 
     def build(self, item: Outgoing) -> Any:
         """The item as a rosbags message object."""

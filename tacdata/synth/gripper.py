@@ -108,7 +108,9 @@ def make_profile(preset: TaskPreset, *, fps: int, rng: np.random.Generator) -> G
         # the last stops short of the object; the last one touches and squeezes the gel.
         steps = int(rng.integers(1, 4))
         gap = b.width - obj_mm
-        cuts = np.sort(rng.uniform(0.25, 0.85, size=steps - 1))[::-1] if steps > 1 else []
+        cuts: list[float] = []
+        if steps > 1:
+            cuts = np.sort(rng.uniform(0.25, 0.85, size=steps - 1))[::-1].tolist()
         for cut in cuts:
             target = obj_mm + squeeze + 4.0 + (gap - squeeze - 8.0) * cut
             if b.width - target < 4.0:

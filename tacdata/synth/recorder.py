@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from tacdata.errors import TacdataError
-from tacdata.synth.arm import make_arm
+from tacdata.synth.arm import ArmTrajectory, make_arm
 from tacdata.synth.faults import FaultKind, TactileFault, dead, delayed, frozen
 from tacdata.synth.gripper import GripperProfile, make_profile
 from tacdata.synth.scene import SceneCamera
@@ -304,7 +304,7 @@ def _write_camera(
             writer.writerow([j, int(times_ns[i])])
 
 
-def _write_csvs(folder: Path, control_ns: np.ndarray, arm, profile: GripperProfile) -> None:
+def _write_csvs(folder: Path, control_ns: np.ndarray, arm: ArmTrajectory, profile: GripperProfile) -> None:
     ms = control_ns / 1e6
     width_m = profile.width_mm / 1000.0
     rot = [f"r{i}" for i in range(1, 7)]

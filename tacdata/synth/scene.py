@@ -66,4 +66,5 @@ class SceneCamera:
             if held is not None:
                 cv2.circle(img, (ex, ey - h // 30), max(2, w // 40), self._colors[held], -1)
         noisy = img.astype(np.int16) + self._noise[t % len(self._noise)]
-        return np.clip(noisy, 0, 255).astype(np.uint8)
+        image: np.ndarray = np.clip(noisy, 0, 255).astype(np.uint8)
+        return image

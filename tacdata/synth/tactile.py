@@ -37,7 +37,9 @@ class TactileSensor:
         self._markers = _marker_map(height, width, rng)
         height_map = _imprint_height(height, width, imprint, rng, mirror)
         self._imprint = _shade(height_map)
-        self._weight = cv2.GaussianBlur(height_map, (0, 0), sigmaX=max(2.0, width / 25))
+        self._weight = np.asarray(
+            cv2.GaussianBlur(height_map, (0, 0), sigmaX=max(2.0, width / 25)), dtype=np.float32
+        )
         self._weight /= max(float(self._weight.max()), 1e-6)
         sigma = rng.uniform(0.6, 1.2)
         self._noise = [
@@ -67,7 +69,8 @@ class TactileSensor:
         if contact > 0:
             img = img + contact * imprint
         img += self._noise[int(self._rng.integers(_NOISE_BANK))]
-        return np.clip(img, 0, 255).astype(np.uint8)
+        frame: np.ndarray = np.clip(img, 0, 255).astype(np.uint8)
+        return frame
 
 
 def _gel_base(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
@@ -80,44 +83,46 @@ def _gel_base(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
     b = 150 + 60 * (1 - u) * v + tint[2]
     base = np.stack([r, g, b], axis=-1)
     vignette = 1.0 - 0.35 * ((u - 0.5) ** 2 + (v - 0.5) ** 2) * 2
-    texture = cv2.GaussianBlur(
+    texture: np.ndarray = cv2.GaussianBlur(
         rng.normal(0, 1, size=(h, w)).astype(np.float32), (0, 0), sigmaX=max(1.0, w / 160)
     )
     texture *= 6.0 / max(float(texture.std()), 1e-6)
-    return (base * vignette[..., None] + texture[..., None]).astype(np.float32)
+    gel: np.ndarray = (base * vignette[..., None] + texture[..., None]).astype(np.float32)
+    return gel
 
 
 def _marker_map(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
     """Soft dark dots on a slightly irregular grid, 0..1 (1: marker centre)."""
-    m = np.zeros((h, w), dtype=np.float32)
+    m: np.ndarray = np.zeros((h, w), dtype=np.float32)
     rows, cols = 9, 12
     radius = max(1, round(min(h, w) / 70))
     for i in range(rows):
         for j in range(cols):
             cy = (i + 0.5) * h / rows + rng.normal(0, h / 400)
             cx = (j + 0.5) * w / cols + rng.normal(0, w / 400)
-            cv2.circle(m, (round(cx), round(cy)), radius, 1.0, -1, lineType=cv2.LINE_AA)
+            cv2.circle(m, (round(cx), round(cy)), radius, (1.0,), -1, lineType=cv2.LINE_AA)
     return cv2.GaussianBlur(m, (0, 0), sigmaX=max(0.6, radius / 2))
 
 
 def _imprint_height(h: int, w: int, shape: str, rng: np.random.Generator, mirror: bool) -> np.ndarray:
     """Height map (0..1) of the object's contact patch."""
-    m = np.zeros((h, w), dtype=np.float32)
+    m: np.ndarray = np.zeros((h, w), dtype=np.float32)
     cx = w * rng.uniform(0.4, 0.6)
     cy = h * rng.uniform(0.4, 0.6)
     angle = rng.uniform(-20, 20)
     if shape == "rect":
         box = ((cx, cy), (w * 0.35, h * 0.22), angle)
-        cv2.fillPoly(m, [cv2.boxPoints(box).astype(np.int32)], 1.0)
+        cv2.fillPoly(m, [cv2.boxPoints(box).astype(np.int32)], (1.0,))
     elif shape == "ellipse":
-        cv2.ellipse(m, (round(cx), round(cy)), (round(w * 0.3), round(h * 0.3)), angle, 0, 360, 1.0, -1)
+        cv2.ellipse(m, (round(cx), round(cy)), (round(w * 0.3), round(h * 0.3)), angle, 0, 360, (1.0,), -1)
     elif shape == "ridge":
-        cv2.ellipse(m, (round(cx), round(cy)), (round(w * 0.4), round(h * 0.07)), angle, 0, 360, 1.0, -1)
+        cv2.ellipse(m, (round(cx), round(cy)), (round(w * 0.4), round(h * 0.07)), angle, 0, 360, (1.0,), -1)
     elif shape == "band":
-        cv2.rectangle(m, (0, round(cy - h * 0.18)), (w - 1, round(cy + h * 0.18)), 1.0, -1)
+        cv2.rectangle(m, (0, round(cy - h * 0.18)), (w - 1, round(cy + h * 0.18)), (1.0,), -1)
     else:  # "edge"
-        cv2.line(m, (round(w * 0.1), round(cy)), (round(w * 0.9), round(cy + h * 0.05)), 1.0, max(2, h // 40))
-    m = cv2.GaussianBlur(m, (0, 0), sigmaX=max(1.5, w / 60))
+        start, end = (round(w * 0.1), round(cy)), (round(w * 0.9), round(cy + h * 0.05))
+        cv2.line(m, start, end, (1.0,), max(2, h // 40))
+    m = np.asarray(cv2.GaussianBlur(m, (0, 0), sigmaX=max(1.5, w / 60)), dtype=np.float32)
     m /= max(float(m.max()), 1e-6)
     return np.ascontiguousarray(m[:, ::-1]) if mirror else m
 

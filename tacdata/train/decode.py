@@ -58,6 +58,8 @@ class VideoIndex:
                     pts.append(packet.pts)
                     if packet.is_keyframe:
                         keys.append(packet.pts)
+                if stream.time_base is None:
+                    raise DecodeError("the video stream has no time base", file=path)
                 time_base = Fraction(stream.time_base)
         except (av.error.FFmpegError, IndexError, OSError) as exc:
             raise DecodeError(f"cannot index video ({exc})", file=path) from exc
@@ -279,7 +281,8 @@ class LeRobotFrameDecoder:
         except Exception as exc:  # FrameTimestampError, av errors
             raise DecodeError(f"LeRobot could not decode the frames ({exc})", file=path) from exc
         # LeRobot returns float32 u8/255: multiplying back and rounding is exact.
-        return (frames * 255).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
+        images: np.ndarray = (frames * 255).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
+        return images
 
     def close(self) -> None:
         """Nothing to close: LeRobot opens the file on every call."""

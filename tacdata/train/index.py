@@ -185,7 +185,7 @@ class DatasetIndex:
         tac = [v for v in self.videos.values() if v.kind == "tactile"]
         if self.layout is not None:
             order = {t.source: i for i, t in enumerate(self.layout.tiles)}
-            tac.sort(key=lambda v: order.get(v.source, len(order)))
+            tac.sort(key=lambda v: order.get(v.source, len(order)) if v.source is not None else len(order))
         return tac
 
     def content_hash(self) -> str:
@@ -204,11 +204,14 @@ def _column(table: Any, key: str) -> np.ndarray:
     import pyarrow as pa
 
     col = table.column(key).combine_chunks()
+    values: np.ndarray
     if pa.types.is_fixed_size_list(col.type):
-        return col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), col.type.list_size)
-    if pa.types.is_list(col.type):
-        return np.asarray(col.to_pylist())
-    return col.to_numpy(zero_copy_only=False)
+        values = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), col.type.list_size)
+    elif pa.types.is_list(col.type):
+        values = np.asarray(col.to_pylist())
+    else:
+        values = col.to_numpy(zero_copy_only=False)
+    return values
 
 
 def _tacdata_meta(

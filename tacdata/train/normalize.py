@@ -66,12 +66,14 @@ class FeatureStats:
     def normalize(self, x: np.ndarray, mode: NormMode = NormMode.MINMAX) -> np.ndarray:
         """Scale ``x`` (``(..., D)``); min-max maps ``[min, max]`` onto ``[-1, 1]``."""
         scale, shift = self._scale_shift(mode)
-        return ((np.asarray(x, dtype=np.float64) - shift) / scale).astype(np.float32)
+        scaled: np.ndarray = ((np.asarray(x, dtype=np.float64) - shift) / scale).astype(np.float32)
+        return scaled
 
     def unnormalize(self, x: np.ndarray, mode: NormMode = NormMode.MINMAX) -> np.ndarray:
         """Exact inverse of :meth:`normalize` (float64)."""
         scale, shift = self._scale_shift(mode)
-        return np.asarray(x, dtype=np.float64) * scale + shift
+        restored: np.ndarray = np.asarray(x, dtype=np.float64) * scale + shift
+        return restored
 
     def to_dict(self) -> dict[str, Any]:
         return {

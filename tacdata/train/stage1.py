@@ -43,7 +43,7 @@ def default_relative_dims(names: Sequence[str] | None, dim: int) -> tuple[int, .
     return tuple(i for i, n in enumerate(names) if "gripper" not in n.lower())
 
 
-class Stage1Dataset(torch.utils.data.Dataset):
+class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
     """Stage-1 training samples over a tacdata LeRobot dataset.
 
     Args:
@@ -125,9 +125,11 @@ class Stage1Dataset(torch.utils.data.Dataset):
         self.episodes = tuple(chosen)
         eps = [self.index.episodes[e] for e in chosen]
         self._origin_row = np.concatenate(
-            [np.arange(e.start, e.start + e.length) for e in eps] or [[]]
+            [np.arange(e.start, e.start + e.length) for e in eps] or [np.zeros(0, np.int64)]
         ).astype(np.int64)
-        self._origin_ep = np.concatenate([np.full(e.length, e.index) for e in eps] or [[]]).astype(np.int64)
+        self._origin_ep = np.concatenate(
+            [np.full(e.length, e.index) for e in eps] or [np.zeros(0, np.int64)]
+        ).astype(np.int64)
         self._layout_json = json.dumps(self.index.layout.to_dict()) if self.index.layout else ""
         self.epoch = 0
 
@@ -160,6 +162,10 @@ class Stage1Dataset(torch.utils.data.Dataset):
         def compute() -> NormStats:
             eps = sorted(ix.episodes.values(), key=lambda e: e.index)
             with tqdm(total=len(eps), desc="normalisation stats", unit="ep", disable=not progress) as bar:
+
+                def tick() -> None:
+                    bar.update(1)
+
                 return compute_norm_stats(
                     (
                         (ix.state[e.start : e.start + e.length], ix.action[e.start : e.start + e.length])
@@ -167,7 +173,7 @@ class Stage1Dataset(torch.utils.data.Dataset):
                     ),
                     action_horizon=self.spec.action_horizon,
                     relative_dims=self.relative_dims,
-                    on_episode=lambda: bar.update(1),
+                    on_episode=tick,
                 )
 
         return load_or_compute_stats(Path(cache_dir) if cache_dir else ix.root / STATS_DIR, key, compute)

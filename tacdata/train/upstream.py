@@ -120,7 +120,8 @@ def _empty(like: torch.Tensor, shape: list[int]) -> torch.Tensor:
     numel = 1
     for n in shape:
         numel *= n
-    storage = like._typed_storage()._new_shared(numel, device=like.device)
+    # torch's private storage API carries no annotations; it is how DataLoader workers share memory
+    storage = like._typed_storage()._new_shared(numel, device=like.device)  # type: ignore[no-untyped-call]
     return like.new(storage).resize_(shape)
 
 
@@ -128,7 +129,8 @@ def _storage_order(t: torch.Tensor) -> list[int] | None:
     """Dims from outermost to innermost in memory, when not already contiguous order."""
     if t.dim() < 2 or t.is_contiguous():
         return None
-    order = sorted(range(t.dim()), key=lambda d: (-t.stride(d), d))
+    strides = t.stride()
+    order = sorted(range(t.dim()), key=lambda d: (-strides[d], d))
     if order == list(range(t.dim())):
         return None
     probe = t.permute(*order)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,7 +51,7 @@ class VideoProbe:
 def probe(path: Path, *, stream: str | None = None, episode: str | None = None) -> VideoProbe:
     """Read codec, size, frame count and rate from the container header."""
     try:
-        with av.open(str(path)) as container:
+        with closing(av.open(str(path))) as container:
             vs = container.streams.video[0]
             ctx = vs.codec_context
             fps = float(vs.average_rate) if vs.average_rate else None
@@ -160,7 +161,7 @@ def _decode(
             start, lo, hi = 0.0, -math.inf, math.inf
             if segment is not None:
                 start, (lo, hi) = segment.start_s, segment.window
-                if start > segment.half:
+                if start > segment.half and tb is not None:
                     container.seek(int(start / tb), stream=vs, backward=True, any_frame=False)
             for frame in container.decode(vs):
                 t = float(frame.pts * tb) if frame.pts is not None and tb else None
@@ -193,7 +194,7 @@ def _decode(
 def count_frames(path: Path, *, stream: str | None = None, episode: str | None = None) -> int:
     """Count frames by demuxing packets (exact, without decoding pixels)."""
     try:
-        with av.open(str(path)) as container:
+        with closing(av.open(str(path))) as container:
             vs = container.streams.video[0]
             return sum(1 for p in container.demux(vs) if p.size > 0)
     except (av.error.FFmpegError, IndexError, OSError) as exc:

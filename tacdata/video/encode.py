@@ -10,6 +10,8 @@ from types import TracebackType
 import av
 import numpy as np
 
+from tacdata.errors import TacdataError
+
 __all__ = ["VideoEncoder", "VideoSettings"]
 
 
@@ -79,8 +81,14 @@ class VideoEncoder:
     def __init__(self, path: Path, *, width: int, height: int, fps: int, settings: VideoSettings) -> None:
         self.path = Path(path)
         self.frames = 0
-        self._container = av.open(str(self.path), mode="w")
+        self._container: av.container.OutputContainer | None = av.open(str(self.path), mode="w")
         stream = self._container.add_stream(settings.codec, rate=fps, options=settings.encoder_options())
+        if not isinstance(stream, av.VideoStream):
+            self._container.close()
+            raise TacdataError(
+                f"{settings.codec!r} is not a video encoder; choose one such as libsvtav1 or libx265",
+                file=self.path,
+            )
         stream.width = width
         stream.height = height
         stream.pix_fmt = settings.pix_fmt
@@ -95,9 +103,15 @@ class VideoEncoder:
         """Encode one ``(H, W, 3)`` uint8 RGB frame."""
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
         frame.pts = self.frames
+        container = self._open_container()
         for packet in self._stream.encode(frame):
-            self._container.mux(packet)
+            container.mux(packet)
         self.frames += 1
+
+    def _open_container(self) -> av.container.OutputContainer:
+        if self._container is None:
+            raise TacdataError("frame written after the encoder was closed", file=self.path)
+        return self._container
 
     def close(self) -> None:
         """Flush the encoder and finish the file."""
@@ -106,7 +120,7 @@ class VideoEncoder:
         for packet in self._stream.encode(None):
             self._container.mux(packet)
         self._container.close()
-        self._container = None  # type: ignore[assignment]
+        self._container = None
 
     def __enter__(self) -> VideoEncoder:
         return self

@@ -259,15 +259,15 @@ class _Sink:
         self._wait_closed()
         assert self.save is not None
         if len(self._parts) == 1:
-            self._parts[0].replace(self.save)
+            self._parts[0].replace(save)
             return
-        tmp = self.save.with_name(f".{self.save.name}.tmp")
+        tmp = save.with_name(f".{save.name}.tmp")
         with tmp.open("wb") as out:
             for part in self._parts:
                 with part.open("rb") as src:
                     while block := src.read(1 << 20):
                         out.write(block)
-        tmp.replace(self.save)
+        tmp.replace(save)
 
     def _wait_closed(self) -> None:
         for part in self._parts:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -77,15 +78,15 @@ def log_raw_episode(
     return log
 
 
-def _instruction(meta: dict) -> str:
+def _instruction(meta: dict[str, Any]) -> str:
     for key in ("language_instruction", "instruction", "task"):
-        if isinstance(meta.get(key), str):
-            return meta[key]
+        if isinstance(value := meta.get(key), str):
+            return value
     return ""
 
 
 def _control_clock(
-    tables: dict[str, Table], control: str | None, meta: dict, episode: str
+    tables: dict[str, Table], control: str | None, meta: dict[str, Any], episode: str
 ) -> tuple[np.ndarray | None, float]:
     """Row times of the control table (or the first timed table) and the control rate."""
     ordered = sorted(tables.values(), key=lambda t: t.name != control)
@@ -229,7 +230,11 @@ def _alignment_row(
 
 
 def _log_metadata(
-    rec: rr.RecordingStream, reader: EpisodeReader, log: EpisodeLog, rows: list[list[str]], meta: dict
+    rec: rr.RecordingStream,
+    reader: EpisodeReader,
+    log: EpisodeLog,
+    rows: list[list[str]],
+    meta: dict[str, Any],
 ) -> None:
     root = Path(reader.root)
     files = []

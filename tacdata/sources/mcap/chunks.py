@@ -87,7 +87,8 @@ def _decompress(data: bytes, compression: str, size: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
+        out: bytes = lz4.frame.decompress(data)
+        return out
     if compression == "":
         return data
     raise ValueError(f"unsupported chunk compression {compression!r}")

@@ -15,7 +15,7 @@ import struct
 from collections.abc import Callable, Collection, Iterator
 from functools import cached_property
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, cast
 
 from tacdata.errors import DecodeError, SourceError
 from tacdata.sources.messages.options import TruncatedPolicy
@@ -171,9 +171,12 @@ class McapStore:
 
     def _counts(self) -> dict[int, int]:
         summary = self.summary
+        counts: dict[int, int]
         if summary is not None and summary.statistics is not None:
-            return dict(summary.statistics.channel_message_counts)
-        return self._scan["counts"]
+            counts = dict(summary.statistics.channel_message_counts)
+        else:
+            counts = self._scan["counts"]
+        return counts
 
     def topics(self) -> dict[str, TopicInfo]:
         channels, schemas = self._channels()
@@ -266,7 +269,9 @@ class McapStore:
     ) -> Iterator[RawMessage]:
         from tacdata.sources.mcap.chunks import indexed_messages
 
-        channels = self.summary.channels
+        summary = self.summary
+        assert summary is not None  # the indexed path is taken only for files with a summary
+        channels = summary.channels
         ids = None if wanted is None else {cid for cid, ch in channels.items() if ch.topic in wanted}
         if ids is not None and not ids:
             return
@@ -301,7 +306,8 @@ class McapStore:
             decoder = self._decoder_for(message.channel)
             self._decoders[message.channel] = decoder
         try:
-            return decoder(message.data)
+            # the decoders read any buffer (payloads are memoryviews of the chunk), typed as bytes
+            return decoder(cast(bytes, message.data))
         except Exception as exc:  # decoders raise struct.error, protobuf DecodeError, JSON errors, ...
             raise DecodeError(
                 f"cannot decode message ({type(exc).__name__}: {exc})", stream=message.topic, file=self._path

@@ -238,6 +238,7 @@ class MessageEpisode:
         builder = self._prefetched_part(name, "builders")
         if not len(builder):
             raise SourceError("topic has no messages in this episode", **self._context(name))
+        table: Table
         table, backwards = builder.build(name, self._store.path)
         if backwards:
             self._notes.append(f"{name}: {backwards} rows out of time order, sorted by time")
@@ -325,7 +326,7 @@ class MessageEpisode:
             return raw.log_time_ns
         if source is TimeSource.PUBLISH:
             return raw.publish_time_ns
-        stamp = fast(raw.data) if fast is not None else None
+        stamp: int | None = fast(raw.data) if fast is not None else None
         if stamp is not None:
             return stamp
         return _pick_time(raw, self._decode(raw), source)

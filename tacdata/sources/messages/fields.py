@@ -51,10 +51,12 @@ def _time_ns(stamp: Any) -> int | None:
 
 def as_bytes(value: Any) -> bytes | memoryview:
     """A byte payload as bytes: passes bytes/arrays through, decodes base64 text (JSON)."""
-    if isinstance(value, bytes | bytearray | memoryview):
+    if isinstance(value, bytes | memoryview):
         return value
+    if isinstance(value, bytearray):
+        return memoryview(value)
     if isinstance(value, np.ndarray):
-        return memoryview(np.ascontiguousarray(value).view(np.uint8).reshape(-1))
+        return np.ascontiguousarray(value).view(np.uint8).reshape(-1).data
     if isinstance(value, str):
         return base64.b64decode(value)
     if isinstance(value, Sequence):

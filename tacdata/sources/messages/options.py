@@ -69,7 +69,7 @@ class SourceOptions:
         return self.time_sources.get(topic, self.time_source)
 
     @classmethod
-    def from_mapping(cls, options: Mapping[str, Any] | None) -> SourceOptions:
+    def from_mapping(cls, options: Mapping[str, Any] | SourceOptions | None) -> SourceOptions:
         """Build options from a plain mapping (a schema's ``source`` section).
 
         Raises:

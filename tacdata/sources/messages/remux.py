@@ -42,6 +42,8 @@ def write_packets_mp4(
     rate = Fraction(1, fps)
     with av.open(str(dst), mode="w") as out:
         vs = out.add_stream(first.codec, rate=fps)
+        if not isinstance(vs, av.VideoStream):
+            raise DecodeError(f"{first.codec} is not a video codec", stream=stream)
         vs.width, vs.height = width, height
         vs.time_base = rate
         vs.codec_context.extradata = _parameter_sets(first.data, first.codec)

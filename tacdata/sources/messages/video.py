@@ -15,6 +15,7 @@ from typing import Any
 
 import av
 import numpy as np
+from av.video.codeccontext import VideoCodecContext
 
 from tacdata.errors import DecodeError
 from tacdata.video.decode import set_threads
@@ -111,9 +112,12 @@ class PacketDecoder:
         self._context = context or {}
         self._time_of = time_of or (lambda i: None)
         try:
-            self._ctx = av.CodecContext.create(codec, "r")
+            ctx = av.CodecContext.create(codec, "r")
         except (av.error.FFmpegError, ValueError) as exc:
             raise self._error(f"no {codec} decoder in this PyAV build ({exc})", None) from exc
+        if not isinstance(ctx, VideoCodecContext):
+            raise self._error(f"{codec} is not a video codec", None)
+        self._ctx = ctx
         set_threads(self._ctx, threads)
         self._next = 0
         self._sent = 0

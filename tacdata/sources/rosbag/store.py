@@ -8,6 +8,7 @@ publish time are the same.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Collection, Iterator
 from functools import cached_property
 from pathlib import Path
@@ -47,7 +48,7 @@ class BagStore:
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
         self._ros1 = Ros1Decoders()
         self._ros2 = Ros2Decoders()
-        self._factories = [self._ros1, self._ros2]
+        self._factories: list[Ros1Decoders | Ros2Decoders] = [self._ros1, self._ros2]
         with self._open() as reader:
             self._connections = [c._replace(owner=None) for c in reader.connections]
             self._start = _safe_int(lambda: reader.start_time)
@@ -146,9 +147,10 @@ class BagStore:
                 mine = [c for c in storage.connections if (c.topic, c.msgtype) in key]
                 if mine:
                     start, stop = window if window is not None else (None, None)
-                    for conn, t, data in storage.messages(mine, start, stop):
+                    for connection, t, data in storage.messages(mine, start, stop):
                         data = _zstd_decompress(data) if per_message else data
-                        yield RawMessage(conn.topic, key[(conn.topic, conn.msgtype)], t, t, data)
+                        channel = key[(connection.topic, connection.msgtype)]
+                        yield RawMessage(connection.topic, channel, t, t, data)
             finally:
                 storage.close()
 
@@ -268,11 +270,11 @@ def _compression(decompressor: Any) -> str:
     return next((name for name in ("bz2", "lz4") if name in module), "none")
 
 
-def _zstd_decompress(data: bytes) -> bytes:
-    try:
-        from compression import zstd  # type: ignore[import-not-found]
-    except ImportError:
-        from backports import zstd  # type: ignore[import-not-found,no-redef]
+def _zstd_decompress(data: bytes | memoryview) -> bytes:
+    if sys.version_info >= (3, 14):
+        from compression import zstd
+    else:
+        from backports import zstd
     return zstd.decompress(data)
 
 
