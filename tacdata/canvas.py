@@ -1,6 +1,6 @@
 """The shared visuo-tactile canvas: a declarative tile layout and the code that fills it.
 
-One video frame per control step holds every view (DESIGN.md). Visual views are resized,
+One video frame per control step holds every view (docs/design.md). Visual views are resized,
 aspect preserved, to *cover* their tile and centre-cropped; tactile views are *stretched*
 to theirs (a tactile image is a whole sensor readout, nothing may be cropped away). The
 layout is data: it is stored with each dataset (:mod:`tacdata.dataset.format`) so the training side
@@ -110,7 +110,7 @@ class CanvasLayout:
         tactile_size: int = 128,
         names: Mapping[str, str] | None = None,
     ) -> CanvasLayout:
-        """The DESIGN.md layout: visual views left to right, tactile columns after them.
+        """The docs/design.md layout: visual views left to right, tactile columns after them.
 
         Tactile views stack in columns of ``view_size // tactile_size`` tiles, the first
         (left) sensor on top. With two visual and two tactile views at the defaults this is the

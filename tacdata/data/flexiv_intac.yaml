@@ -1,4 +1,4 @@
-# Flexiv Rizon 4 + two InTac S1 tactile sensors, raw folder layout (DESIGN.md).
+# Flexiv Rizon 4 + two InTac S1 tactile sensors, raw folder layout (docs/design.md).
 # Reproduces upstream TacPAC's feature set (observation.state 8, action 8,
 # observation.state.eef_pose 10, actions.eef_pose 10) plus the shared visuo-tactile canvas.
 name: flexiv_intac

@@ -1,4 +1,4 @@
-"""Every threshold and choice of the Q2 protocol, with the defaults of DESIGN.md."""
+"""Every threshold and choice of the Q2 protocol, with the defaults of docs/design.md."""
 
 from __future__ import annotations
 

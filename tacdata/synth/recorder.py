@@ -1,6 +1,6 @@
 """Write synthetic teleop sessions in the Flexiv + InTac folder layout.
 
-The layout, column names and units are exactly those of the real rig (see DESIGN.md):
+The layout, column names and units are exactly those of the real rig (see docs/design.md):
 
     <out>/<date>/<operator>/episode_<NNNN>/
         metadata.json

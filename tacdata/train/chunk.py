@@ -13,7 +13,7 @@ __all__ = ["ChunkSpec", "clip_window"]
 
 @dataclass(frozen=True)
 class ChunkSpec:
-    """The Stage-1 window at chunk origin ``t`` (DESIGN.md, "Training samples").
+    """The Stage-1 window at chunk origin ``t`` (docs/design.md, "Training samples").
 
     Attributes:
         frames: Video frames per sample, at ``t + frame_stride * i`` for ``i < frames``.

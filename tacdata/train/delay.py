@@ -2,7 +2,7 @@
 
 A correction conditioned at chunk offset ``m`` is written back from ``m + d``, where ``d`` is
 the largest correction latency (in control steps) over the last ``window`` corrections,
-starting at ``initial`` before any has been measured (DESIGN.md, "Training samples").
+starting at ``initial`` before any has been measured (docs/design.md, "Training samples").
 """
 
 from __future__ import annotations

@@ -246,7 +246,7 @@ class MessageEpisode:
             try:
                 return select_field(table, field)
             except DecodeError as exc:
-                raise SourceError(exc.message, **self._context(name)) from exc
+                raise exc.with_context(**self._context(name)) from exc.__cause__
         return table
 
     def frame_times_ns(self, name: str) -> np.ndarray:
@@ -291,9 +291,9 @@ class MessageEpisode:
                     try:
                         builders[topic].add(msg, t)
                     except DecodeError as exc:
-                        raise DecodeError(
-                            exc.message, time_s=self._time_s(t), **self._context(topic)
-                        ) from exc
+                        raise exc.with_context(
+                            time_s=self._time_s(t), **self._context(topic)
+                        ) from exc.__cause__
             except DecodeError as exc:
                 errors[topic] = exc
         self._prefetched = {"builders": builders, "times": times, "errors": errors}
@@ -315,9 +315,9 @@ class MessageEpisode:
         try:
             return self._store.decode(raw)
         except DecodeError as exc:
-            raise DecodeError(
-                exc.message, time_s=self._time_s(raw.log_time_ns), **self._context(raw.topic)
-            ) from exc
+            raise exc.with_context(
+                time_s=self._time_s(raw.log_time_ns), **self._context(raw.topic)
+            ) from exc.__cause__
 
     def _time(self, raw: RawMessage, fast: Any) -> int:
         """A message's time per its topic's time source, from its bytes when the layout allows."""
@@ -409,7 +409,7 @@ class MessageEpisode:
         try:
             return codec_of(str(get(msg, "format", "")))
         except DecodeError as exc:
-            raise DecodeError(exc.message, time_s=self._time_s(t), **self._context(name)) from exc
+            raise exc.with_context(time_s=self._time_s(t), **self._context(name)) from exc.__cause__
 
     def iter_packets(self, name: str) -> Iterator[Packet]:
         """Compressed video packets as recorded (for remuxing without re-encoding).

@@ -187,12 +187,12 @@ class BagStore:
             try:
                 decoder = next(d for f in self._factories if (d := f.decoder_for(conn)) is not None)
             except DecodeError as exc:
-                raise DecodeError(exc.message, stream=message.topic, file=self._path) from exc
+                raise exc.with_context(stream=message.topic, file=self._path) from exc.__cause__
             self._decoders[message.channel] = decoder
         try:
             return decoder(bytes(message.data))
         except DecodeError as exc:
-            raise DecodeError(exc.message, stream=message.topic, file=self._path) from exc
+            raise exc.with_context(stream=message.topic, file=self._path) from exc.__cause__
 
     def metadata(self) -> dict[str, Any]:
         return dict(self._facts.get("custom_data") or {})
