@@ -54,7 +54,7 @@ NAMES = ["approach", "transition", "sustained", "post_contact", "between"]
 TACTILE = ["left_wrist_left_tactile", "left_wrist_right_tactile"]
 
 
-# -- a straightforward reference implementation of the protocol, written from DESIGN.md -------
+# -- a straightforward reference implementation of the protocol, written from docs/design.md -------
 
 
 def _decode(path: Path) -> tuple[list[np.ndarray], list[bool]]:
