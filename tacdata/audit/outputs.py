@@ -4,7 +4,7 @@ section of ``report.md``."""
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ EXCLUDE_FILE = "exclude.json"
 #: Flagged episodes listed one by one in report.md (all are in audit.json).
 MAX_REPORT_ROWS = 40
 
-_FLAG_COUNTS = {
+_FLAG_COUNTS: dict[str, Callable[[EpisodeFlags], bool]] = {
     "delay_outlier": lambda f: bool(f.delay_outliers),
     "views_disagree": lambda f: f.views_disagree,
     "dead_view": lambda f: bool(f.dead),

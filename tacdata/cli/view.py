@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from tqdm import tqdm
@@ -125,7 +125,7 @@ def view(
             return
 
 
-def _advance(bar: tqdm) -> None:
+def _advance(bar: tqdm[Any]) -> None:
     bar.update(1)
 
 

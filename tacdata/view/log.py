@@ -259,15 +259,15 @@ class _Sink:
         self._wait_closed()
         assert self.save is not None
         if len(self._parts) == 1:
-            self._parts[0].replace(save)
+            self._parts[0].replace(self.save)
             return
-        tmp = save.with_name(f".{save.name}.tmp")
+        tmp = self.save.with_name(f".{self.save.name}.tmp")
         with tmp.open("wb") as out:
             for part in self._parts:
                 with part.open("rb") as src:
                     while block := src.read(1 << 20):
                         out.write(block)
-        tmp.replace(save)
+        tmp.replace(self.save)
 
     def _wait_closed(self) -> None:
         for part in self._parts:
