@@ -70,3 +70,30 @@ def test_missing_stream_lists_what_exists(episode: Path) -> None:
 def test_single_episode_folder_is_named_from_its_parent(episode: Path) -> None:
     (ep,) = list(open_episodes(episode))
     assert ep.episode_id == "copy of episode"
+
+
+@pytest.mark.parametrize(
+    ("file", "col", "value", "message"),
+    [
+        (f"{JOINTS}/data.csv", 0, "nan", r"data.csv column 'timestamp_ms' row 4: nan is not a finite time"),
+        (f"{JOINTS}/data.csv", 0, "inf", r"data.csv column 'timestamp_ms' row 4: inf is not a finite time"),
+        (f"{JOINTS}/data.csv", 0, "", r"data.csv column 'timestamp_ms' row 4: the cell is empty"),
+        (f"{JOINTS}/data.csv", 0, "noon", r"data.csv column 'timestamp_ms' row 4: 'noon' is not a number"),
+        (f"{JOINTS}/data.csv", 0, "1e300", r"row 4: 1e\+300 ms is beyond int64 nanoseconds"),
+        (
+            "observation.image.left_wrist_left_tactile/timestamps.csv",
+            1,
+            "99999999999999999999999",
+            r"timestamps.csv column 'timestamp_ns' row 4: 1e\+23 ns is beyond int64 nanoseconds",
+        ),
+    ],
+)
+def test_bad_time_cells_name_file_stream_and_row(
+    episode: Path, file: str, col: int, value: str, message: str
+) -> None:
+    _set_cell(episode / file, 4, col, value)
+    ep = FolderEpisode(episode)
+    stream = file.split("/")[0].removeprefix("observation.image.")
+    with pytest.raises(SourceError, match=message) as info:
+        ep.read_table(stream) if file.endswith("data.csv") else ep.frame_times_ns(stream)
+    assert info.value.stream == stream and info.value.file == str(episode / file)

@@ -18,7 +18,7 @@ import polars as pl
 from tacdata.errors import SourceError
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
 from tacdata.sources.presence import nearest_names
-from tacdata.timecols import find_time_column, to_ns
+from tacdata.timecols import TIME_COLUMNS, find_time_column, to_ns
 from tacdata.video.decode import iter_decoded, probe
 from tacdata.video.scale import ScaleTo
 
@@ -27,6 +27,8 @@ __all__ = ["FolderEpisode", "discover_episodes"]
 IMAGE_PREFIX = "observation.image."
 VIDEO_FILE = "video.mp4"
 TIMESTAMPS_FILE = "timestamps.csv"
+#: Integer column types numpy holds exactly (polars may infer Int128 for huge values).
+_NUMPY_INTS = (pl.Int8, pl.Int16, pl.Int32, pl.Int64, pl.UInt8, pl.UInt16, pl.UInt32)
 TABLE_FILE = "data.csv"
 METADATA_FILE = "metadata.json"
 
@@ -169,7 +171,7 @@ class FolderEpisode:
         time_col = find_time_column(df.columns)
         time_ns = None
         if time_col is not None:
-            time_ns = to_ns(df[time_col].to_numpy(), time_col)
+            time_ns = self._times(df[time_col], time_col, name, info.path)
         columns: dict[str, np.ndarray] = {}
         for col in df.columns:
             if col == time_col or col == "frame_index":
@@ -218,15 +220,48 @@ class FolderEpisode:
                 stream=name,
                 file=path,
             )
-        values = df[col]
-        if not values.dtype.is_numeric() or values.null_count() > 0:
-            raise SourceError(
-                f"timestamps.csv column {col!r} has empty or non-numeric values",
+        return self._times(df[col], col, name, path)
+
+    def _times(self, values: pl.Series, col: str, stream: str, path: Path) -> np.ndarray:
+        """A time column as int64 ns; a bad cell (empty, non-numeric, NaN/inf, beyond int64 ns)
+        is named with its file, stream and row."""
+
+        def bad(row: int, what: str) -> SourceError:
+            return SourceError(
+                f"{path.name} column {col!r} row {row + 1}: {what}; every row needs a finite time",
                 episode=self.episode_id,
-                stream=name,
+                stream=stream,
                 file=path,
             )
-        return to_ns(values.to_numpy(), col)
+
+        if not values.dtype.is_numeric():
+            cast = values.cast(pl.Float64, strict=False)
+            wrong = cast.is_null() & values.is_not_null()
+            if wrong.any():
+                row = int(wrong.arg_true()[0])
+                raise bad(row, f"{str(values[row])[:40]!r} is not a number")
+            values = cast
+        if values.null_count():
+            raise bad(int(values.is_null().arg_true()[0]), "the cell is empty")
+        limit = np.iinfo(np.int64).max // TIME_COLUMNS[col]
+        unit = col.removeprefix("timestamp").lstrip("_") or "s"
+        if values.dtype.is_integer() and values.dtype not in _NUMPY_INTS:  # polars reads Int128/UInt64
+            over = values.cast(pl.Float64).abs() > limit
+            if over.any():
+                row = int(over.arg_true()[0])
+                raise bad(row, f"{float(values[row]):g} {unit} is beyond int64 nanoseconds")
+            values = values.cast(pl.Int64)
+        arr = values.to_numpy()
+        if np.issubdtype(arr.dtype, np.floating):
+            finite = np.isfinite(arr)
+            if not finite.all():
+                row = int(np.flatnonzero(~finite)[0])
+                raise bad(row, f"{arr[row]} is not a finite time")
+        out_of_range = np.abs(arr.astype(np.float64)) > limit
+        if out_of_range.any():
+            row = int(np.flatnonzero(out_of_range)[0])
+            raise bad(row, f"{float(arr[row]):g} {unit} is beyond int64 nanoseconds")
+        return to_ns(arr, col)
 
     def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
         """Decode a camera stream; ``threads=False`` keeps the decoder on one core.
