@@ -13,7 +13,7 @@ import numpy as np
 
 from tacdata.audit.delay import clean_differences, hold_onsets
 from tacdata.audit.options import AuditOptions
-from tacdata.audit.sensor import contact_levels, is_dead, longest_repeat
+from tacdata.audit.sensor import contact_imprints, contact_levels, is_dead, longest_repeat
 from tacdata.audit.streams import StreamTiming, stream_bitrate_kbps, stream_timing
 from tacdata.phases.episode import EpisodeAnalysis
 from tacdata.sources.base import EpisodeReader
@@ -29,8 +29,9 @@ class ViewAudit:
         onsets: Onset minus hold start (frames) at each hold; ``None`` where no sustained rise.
         delay_frames: Median of the onsets; ``None`` without one.
         delay_ms: The same in milliseconds at the episode's control rate.
-        dead: The view had holds and its activity in their transition windows stayed at its
-            noise floor (:func:`~tacdata.audit.sensor.is_dead`); it then has no delay.
+        dead: The view had holds and none of them changed its image beyond ``dead_level``
+            (:func:`~tacdata.audit.sensor.is_dead`); it then has no delay.
+        imprint_levels: The largest change of the view's image across a hold (8-bit levels).
         longest_repeat_s: Longest run of identical consecutive decoded frames (seconds).
         frozen: That run is longer than ``frozen_s``.
         timing: The view's recorded frame times.
@@ -41,6 +42,7 @@ class ViewAudit:
     delay_frames: float | None
     delay_ms: float | None
     dead: bool
+    imprint_levels: float | None
     longest_repeat_s: float
     frozen: bool
     timing: StreamTiming
@@ -100,15 +102,12 @@ def audit_episode(analysis: EpisodeAnalysis, reader: EpisodeReader, options: Aud
         diff = clean_differences(
             view.diffs[1], view.keyframe, intra_only=intra, guard=options.keyframe_guard_frames
         )
-        dead = is_dead(
-            diff,
-            analysis.phase,
-            analysis.holds,
-            before=options.onset_before_frames,
-            after=options.onset_after_frames,
-            sustain=options.sustain_frames,
-            min_rise_levels=options.min_rise_levels,
+        imprints = (
+            contact_imprints(view.thumbnails, analysis.holds, before=options.onset_before_frames)
+            if view.thumbnails is not None
+            else []
         )
+        dead = is_dead(imprints, dead_level=options.dead_level)
         onsets = () if dead else tuple(hold_onsets(diff[:n], analysis.phase, analysis.holds, options))
         found = [o for o in onsets if o is not None]
         delay = float(np.median(found)) if found else None
@@ -119,6 +118,7 @@ def audit_episode(analysis: EpisodeAnalysis, reader: EpisodeReader, options: Aud
             delay_frames=delay,
             delay_ms=None if delay is None else 1000.0 * delay / fps,
             dead=dead,
+            imprint_levels=max(imprints) if imprints else None,
             longest_repeat_s=repeat,
             frozen=repeat > options.frozen_s,
             timing=stream_timing(view.times_ns, view.frames),

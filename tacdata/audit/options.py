@@ -23,9 +23,9 @@ class AuditOptions:
         onset_after_frames: ... up to ``s + onset_after_frames`` (the largest delay measurable).
         sustain_frames: The step at a frame is the median of ``d_t`` over this many frames from
             it minus the median over as many before it (one noisy spike is no step).
-        min_rise_levels: A view whose sustained ``d_t`` (mean over ``sustain_frames``) near
-            every hold boundary stays less than this above its median before contact is dead
-            (8-bit levels): it stays at its own noise floor through every hold.
+        dead_level: A view is dead when no hold changes its image (middle of the hold against
+            a frame before it, mean absolute difference) by this much (8-bit levels): it stays
+            at its own noise floor through every hold.
         keyframe_guard_frames: Differences this many frames after a keyframe are left out of
             the onset search too (an encoder's quality refresh after a keyframe).
         frozen_s: Flag a view that repeats identical decoded frames for longer than this (s).
@@ -39,7 +39,7 @@ class AuditOptions:
     onset_before_frames: int = 8
     onset_after_frames: int = 30
     sustain_frames: int = 3
-    min_rise_levels: float = 0.25
+    dead_level: float = 1.0
     keyframe_guard_frames: int = 2
     frozen_s: float = 1.0
     drop_burst_frames: int = 3

@@ -138,6 +138,7 @@ def audit_rows(flags: Sequence[EpisodeFlags]) -> pa.Table:
         cols[f"{view}.session_delay_frames"] = [f.session_delay.get(view) for f in flags]
         cols[f"{view}.holds_with_onset"] = [sum(o is not None for o in v.onsets) if v else None for v in got]
         cols[f"{view}.dead"] = [v.dead if v else None for v in got]
+        cols[f"{view}.imprint_levels"] = [v.imprint_levels if v else None for v in got]
         cols[f"{view}.longest_repeat_s"] = [v.longest_repeat_s if v else None for v in got]
         cols[f"{view}.frozen"] = [v.frozen if v else None for v in got]
         cols[f"{view}.rate_hz"] = [v.timing.rate_hz if v else None for v in got]

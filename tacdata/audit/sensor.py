@@ -7,10 +7,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tacdata.audit.delay import sustained_mean
 from tacdata.phases.segment import Phase
 
-__all__ = ["contact_levels", "is_dead", "longest_repeat", "shift_labels"]
+__all__ = ["contact_imprints", "contact_levels", "is_dead", "longest_repeat", "shift_labels"]
 
 
 def longest_repeat(diff: np.ndarray, keyframe: np.ndarray) -> int:
@@ -54,36 +53,37 @@ def contact_levels(
     return level(Phase.TRANSITION), level(Phase.APPROACH)
 
 
-def is_dead(
-    diff: np.ndarray,
-    phase: np.ndarray,
-    holds: Sequence[tuple[int, int]],
-    *,
-    before: int,
-    after: int,
-    sustain: int,
-    min_rise_levels: float,
-) -> bool:
-    """Whether a view with holds stays at its own noise floor through every one of them.
+def contact_imprints(
+    thumbnails: np.ndarray, holds: Sequence[tuple[int, int]], *, before: int
+) -> list[float]:
+    """How much each hold changes the view's image beyond what the codec alone changes (8-bit
+    levels): the median over the hold's later three quarters of the mean absolute difference
+    to a reference frame ``before + 1`` frames before the hold, minus the same median over the
+    frames before that reference.
 
-    Near each hold boundary ``b`` (frames ``[b - before, b + after)``, wide enough for a
-    delayed sensor) the view's sustained activity (mean of ``sustain`` clean lag-1
-    differences) must rise ``min_rise_levels`` above its median before contact somewhere;
-    a live gel does at every contact and release, a dead one nowhere.
+    A live gel carries the object's imprint through a hold; a dead view shows the same image
+    in and out of contact, and what differs (the encoder refining a still image between
+    keyframes) differs as much before the hold. Frames are the coarse thumbnails, so this
+    costs nothing beside the decode; skipping the first quarter leaves room for a delay.
     """
-    n = min(len(diff), len(phase))
-    if not holds or n == 0:
-        return False
-    x, p = diff[:n], phase[:n]
-    finite = np.isfinite(x)
-    reference = finite & (p == Phase.APPROACH)
-    if reference.sum() < 5:
-        reference = finite & (p != Phase.TRANSITION) & (p != Phase.SUSTAINED)
-    floor = float(np.median(x[reference])) if reference.any() else 0.0
-    smooth = sustained_mean(x, sustain)
+    n = len(thumbnails)
+    out = []
     for s, e in holds:
-        for b in (s, e):
-            window = smooth[max(0, b - before) : min(n, b + after)]
-            if np.isfinite(window).any() and float(np.nanmax(window)) - floor >= min_rise_levels:
-                return False
-    return True
+        ref = max(0, s - before - 1)
+        inside = np.arange(min(n, s + (e - s) // 4), min(n, e))
+        if n == 0 or not len(inside) or ref < 1:
+            continue
+        base = thumbnails[ref].astype(np.int16)
+
+        def change(frames: np.ndarray, base: np.ndarray = base) -> float:
+            diff = np.abs(thumbnails[frames].astype(np.int16) - base).mean(axis=(1, 2, 3))
+            return float(np.median(diff))
+
+        out.append(change(inside) - change(np.arange(ref)))
+    return out
+
+
+def is_dead(imprints: Sequence[float], *, dead_level: float) -> bool:
+    """Whether a view with holds stays at its own noise floor through every one of them: no
+    hold changes its image by ``dead_level`` or more (:func:`contact_imprints`)."""
+    return bool(imprints) and max(imprints) < dead_level

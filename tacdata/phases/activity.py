@@ -32,6 +32,9 @@ class ViewActivity:
         height: Frame height in pixels.
         width: Frame width in pixels.
         times_ns: ``(F,)`` int64 recorded frame times, or ``None`` when the source has none.
+        thumbnails: ``(F, h, w, 3)`` uint8 every frame subsampled on a coarse pixel grid (about
+            24 pixels on the short side), when asked for: what the audit compares frames far
+            apart with (an imprint at contact), without holding the frames.
     """
 
     stream: str
@@ -40,6 +43,7 @@ class ViewActivity:
     height: int
     width: int
     times_ns: np.ndarray | None = None
+    thumbnails: np.ndarray | None = None
 
     @property
     def diff(self) -> np.ndarray:
@@ -82,6 +86,10 @@ class Activity:
         return len(self.c_t)
 
 
+#: Pixels on the short side of a thumbnail (a strided subsample: no filtering cost).
+THUMBNAIL_SIDE = 24
+
+
 def frame_difference(a: np.ndarray, b: np.ndarray) -> float:
     """Mean absolute difference of two images over pixels and channels (8-bit units).
 
@@ -100,9 +108,11 @@ def view_activity(
     stream: str,
     episode: str | None = None,
     lags: Sequence[int] = (),
+    thumbnails: bool = False,
 ) -> ViewActivity:
     """Reduce a stream of decoded frames to ``d_t`` at ``lag`` (and at every lag of ``lags``),
-    keyframe flags and frame times, holding ``max`` of the lags in images.
+    keyframe flags and frame times (and with ``thumbnails`` a coarse pixel grid of each
+    frame), holding ``max`` of the lags in images.
 
     Raises:
         DecodeError: The frame size changes inside the stream.
@@ -114,12 +124,15 @@ def view_activity(
     key: list[bool] = []
     times: list[int] = []
     timed = True
+    thumbs: list[np.ndarray] = []
+    step = 1
     shape: tuple[int, ...] | None = None
     nan = float("nan")
     for frame in frames:
         image = frame.image
         if shape is None:
             shape = image.shape
+            step = max(1, min(shape[0], shape[1]) // THUMBNAIL_SIDE)
         elif image.shape != shape:
             raise DecodeError(
                 f"frame {len(key)} is {image.shape[1]}x{image.shape[0]} but the stream started at "
@@ -132,6 +145,8 @@ def view_activity(
             # ring[-k] is the image k frames back
             out.append(frame_difference(image, ring[held - k]) if held >= k else nan)
         key.append(bool(frame.keyframe))
+        if thumbnails:
+            thumbs.append(image[::step, ::step].copy())
         if frame.time_ns is None:
             timed = False
         elif timed:
@@ -145,6 +160,7 @@ def view_activity(
         height=height,
         width=width,
         times_ns=np.asarray(times, dtype=np.int64) if timed and key else None,
+        thumbnails=np.stack(thumbs) if thumbs else None,
     )
 
 

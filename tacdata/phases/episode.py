@@ -201,6 +201,7 @@ def analyse_episode(
     task: str | None = None,
     source: str = "",
     decode_threads: bool = False,
+    thumbnails: bool = False,
 ) -> EpisodeAnalysis:
     """Run the Q2 diagnostic on one episode, decoding each tactile view once.
 
@@ -214,6 +215,7 @@ def analyse_episode(
         source: Source label recorded with the result.
         decode_threads: Let the decoder use several threads (off: one core per episode, the
             right choice when episodes run in parallel).
+        thumbnails: Keep a coarse pixel grid of every tactile frame in ``views`` (the audit).
 
     Raises:
         SourceError: A stream is missing or unreadable, or the control rate is unknown.
@@ -232,7 +234,12 @@ def analyse_episode(
     lags = (*options.lags, 1)
     views = [
         view_activity(
-            _frames(reader, s, decode_threads), lag=options.lag, lags=lags, stream=s, episode=episode
+            _frames(reader, s, decode_threads),
+            lag=options.lag,
+            lags=lags,
+            stream=s,
+            episode=episode,
+            thumbnails=thumbnails,
         )
         for s in tactile_streams
     ]

@@ -54,6 +54,7 @@ def analyse_job(
             task=job.task,
             source=job.source,
             decode_threads=decode_threads,
+            thumbnails=audit is not None,
         )
         if audit is not None:
             from tacdata.audit.episode import audit_episode
