@@ -44,12 +44,13 @@ _TITLES = {
     "other": "other",
 }
 _TRACE_SHARES = {"gripper": 1.2, "tactile": 1.0, "phase": 0.8}
-#: Plot heights in pixels on a 1000-pixel-high window, to size the legend's band.
-_TRACE_PX = 560.0
-_SIDE_PX = 330.0
+#: Plot data heights in pixels on a 1600x1000 window (measured in the real viewer), to size
+#: the legend's band: the three trace plots together, and one plot of the side tabs.
+_TRACE_PX = 440.0
+_SIDE_PX = 380.0
 #: One legend row in pixels (egui's default body font) and its frame.
-_LEGEND_ROW_PX = 19.0
-_LEGEND_PAD_PX = 12.0
+_LEGEND_ROW_PX = 23.0
+_LEGEND_PAD_PX = 14.0
 
 
 def build_blueprint(
