@@ -10,6 +10,7 @@ from typing import Any
 from tacdata.train.chunk import ChunkSpec
 from tacdata.train.decode import FrameDecoder, LeRobotFrameDecoder
 from tacdata.train.delay import WriteBackDelay
+from tacdata.train.exclude import read_exclusions
 from tacdata.train.geometry import TokenGeometry, canvas_token_geometry
 from tacdata.train.index import DatasetIndex
 from tacdata.train.normalize import (
@@ -28,10 +29,13 @@ from tacdata.train.split import (
     transition_sampler,
     transition_weights,
 )
+from tacdata.train.tactile import TactileMode, TactileTransform
+from tacdata.train.text import TextCache, format_prompt, text_cache_path
 
 _LAZY = {
     "Stage1Dataset": "tacdata.train.stage1",
     "Stage2Dataset": "tacdata.train.stage2",
+    "UpstreamDataset": "tacdata.train.upstream",
     "collate": "tacdata.train.upstream",
     "to_upstream": "tacdata.train.upstream",
 }
@@ -54,13 +58,20 @@ __all__ = [
     "NormStats",
     "Stage1Dataset",
     "Stage2Dataset",
+    "TactileMode",
+    "TactileTransform",
+    "TextCache",
     "TokenGeometry",
     "TransitionWeightedSampler",
+    "UpstreamDataset",
     "WriteBackDelay",
     "canvas_token_geometry",
     "collate",
+    "format_prompt",
     "normalize_actions",
+    "read_exclusions",
     "split_episodes",
+    "text_cache_path",
     "to_absolute",
     "to_relative",
     "to_upstream",

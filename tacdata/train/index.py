@@ -22,9 +22,11 @@ from tacdata.canvas import META_FILE, CanvasLayout, load_layout
 from tacdata.errors import DatasetError, TacdataError
 from tacdata.video.segment import video_segment
 
-__all__ = ["DatasetIndex", "EpisodeInfo", "VideoFeature"]
+__all__ = ["VIEW_PREFIX", "DatasetIndex", "EpisodeInfo", "VideoFeature"]
 
 DEFAULT_CANVAS_KEY = "observation.images.canvas"
+#: LeRobot's prefix of camera features; upstream names views after these features.
+VIEW_PREFIX = "observation.images."
 #: Per-frame phase code written back by ``tacdata phases --write-back`` (``Phase`` values).
 PHASE_FEATURE = "phases.label"
 
@@ -98,8 +100,12 @@ class DatasetIndex:
         state_key: str = "observation.state",
         action_key: str = "action",
         canvas_key: str | None = None,
+        require_canvas: bool = True,
     ) -> DatasetIndex:
         """Index a local dataset offline (``HF_HUB_OFFLINE`` is set if unset).
+
+        With ``require_canvas=False`` a dataset without a canvas video (any LeRobot v3.0
+        dataset) is indexed too; ``canvas_key`` is then ``""``.
 
         Raises:
             DatasetError: The dataset does not load, or lacks the state, action or canvas feature.
@@ -125,7 +131,7 @@ class DatasetIndex:
             if key not in features:
                 raise DatasetError(
                     f"feature {key!r} not in the dataset (features: {', '.join(sorted(features))}); "
-                    "pass state_key=/action_key=",
+                    "pass state_key=/action_key= (`--state-key/--action-key` on the command line)",
                     file=root / "meta" / "info.json",
                 )
         table = ds.hf_dataset.data
@@ -148,7 +154,9 @@ class DatasetIndex:
         }
         layout, tac_canvas_key, videos = _tacdata_meta(root, features)
         key = canvas_key or tac_canvas_key or DEFAULT_CANVAS_KEY
-        if key not in videos:
+        if key not in videos and not require_canvas:
+            key = ""
+        elif key not in videos:
             raise DatasetError(
                 f"video feature {key!r} not in the dataset (video features: "
                 f"{', '.join(sorted(videos)) or 'none'})",

@@ -232,10 +232,14 @@ def stats_key(
     action_horizon: int,
     relative_dims: Sequence[int],
     features: Mapping[str, Sequence[str] | None],
+    excluded: Sequence[int] = (),
 ) -> str:
-    """Cache key of the statistics: dataset content, horizon, relative convention and features."""
+    """Cache key of the statistics: dataset content, horizon, relative convention, features and
+    the episodes left out (an empty exclusion list keeps the keys of earlier versions)."""
+    extra = {"excluded": [int(e) for e in excluded]} if excluded else {}
     payload = json.dumps(
         {
+            **extra,
             "version": STATS_VERSION,
             "content": content_hash,
             "horizon": int(action_horizon),

@@ -2,11 +2,13 @@
 
 Per chunk, ``K = 4`` offsets ``m ~ Uniform{0 .. min(H, frames left) - 1}`` come from a
 generator seeded by ``(seed, epoch, sample index)``, so a sample is the same whichever worker
-draws it. For each offset: the tactile views at ``t + m`` (from the stored tactile video
-features when present, otherwise cropped from the canvas; 128x128), the executed-prefix mask
-``i < m`` and the loss mask ``i >= m`` on valid rows; the ground-truth chunk is Stage 1's
-``actions``. With ``write_back_delay`` the sample also carries ``m + d`` for replaying the
-deployment delay.
+draws it. For each offset: the tactile views at ``t + m`` in the dataset's tactile mode
+(upstream's stress maps by default; from the canvas tiles or the stored tactile features, see
+``tactile_source``), stretched to ``tactile_size``, the executed-prefix mask ``i < m`` and the
+loss mask ``i >= m`` on valid rows; the ground-truth chunk is Stage 1's ``actions``. With
+``clip="current"`` the clip is only the frame at ``t`` (what upstream's Stage-2 script uses,
+``use_future_frames false``). With ``write_back_delay`` the sample also carries ``m + d`` for
+replaying the deployment delay.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from tacdata.canvas import Fit, TileKind, fit_image
+from tacdata.canvas import Fit, fit_image
 from tacdata.errors import DatasetError
 from tacdata.train.chunk import clip_window
 from tacdata.train.index import EpisodeInfo
-from tacdata.train.stage1 import Stage1Dataset
+from tacdata.train.stage1 import Stage1Dataset, _stack_views
+from tacdata.train.tactile import TactileMode
+from tacdata.train.views import fit_view
 
 __all__ = ["Stage2Dataset"]
 
@@ -31,12 +35,15 @@ class Stage2Dataset(Stage1Dataset):
     """Stage-2 training samples: Stage 1's plus ``K`` offsets and the tactile views at them.
 
     Args:
-        root: Dataset folder (made by ``tacdata ingest``).
+        root: Dataset folder (made by ``tacdata ingest``, or any LeRobot v3.0 dataset with
+            ``visual_keys``/``tactile_keys``).
         offsets_per_chunk: ``K``, offsets drawn per chunk.
         seed: Seed of the offset draws.
-        tactile_source: ``"features"`` (stored tactile video features), ``"canvas"`` (crop
-            the tactile tiles) or ``"auto"`` (features when the dataset has them).
-        tactile_size: ``(height, width)`` of the returned tactile views (stretched to it).
+        tactile_source: ``"canvas"`` (default), ``"features"``, or ``"auto"`` (features when
+            the dataset stores them); see :class:`Stage1Dataset`.
+        tactile_size: ``(height, width)`` ``tactile_now`` views are stretched to, or ``None``
+            to keep the size of the pixels the transform saw.
+        clip: ``"full"`` (the 13-frame clip, default) or ``"current"`` (only the frame at ``t``).
         write_back_delay: ``d`` in control steps, or a list of values to draw ``d`` from
             (e.g. :meth:`WriteBackDelay.replay` over logged latencies); ``None`` for none.
         **kwargs: Everything :class:`Stage1Dataset` takes.
@@ -48,39 +55,33 @@ class Stage2Dataset(Stage1Dataset):
         *,
         offsets_per_chunk: int = 4,
         seed: int = 0,
-        tactile_source: Literal["auto", "features", "canvas"] = "auto",
-        tactile_size: tuple[int, int] = (128, 128),
+        tactile_source: Literal["auto", "features", "canvas"] = "canvas",
+        tactile_size: tuple[int, int] | None = (128, 128),
+        clip: Literal["full", "current"] = "full",
         write_back_delay: int | Sequence[int] | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(root, **kwargs)
+        super().__init__(
+            root, tactile_source="canvas" if tactile_source == "auto" else tactile_source, **kwargs
+        )
+        if tactile_source == "auto" and self._tactile_features():
+            self.tactile_source = "features"
         if offsets_per_chunk < 1:
             raise DatasetError(f"offsets_per_chunk={offsets_per_chunk} must be >= 1")
+        if clip not in ("full", "current"):
+            raise DatasetError(f"clip={clip!r} must be 'full' or 'current'")
+        if not self._tactile_tiles() and self.tactile_source == "canvas":
+            raise DatasetError(
+                "the canvas layout has no tactile tiles (or the dataset has no meta/tacdata.json); "
+                "pass tactile_keys=",
+                file=self.index.root,
+            )
         self.offsets_per_chunk = offsets_per_chunk
         self.seed = seed
-        self.tactile_size = (int(tactile_size[0]), int(tactile_size[1]))
+        self.clip = clip
+        self.tactile_size = None if tactile_size is None else (int(tactile_size[0]), int(tactile_size[1]))
         self._delays = self._check_delays(write_back_delay)
-        features = self.index.tactile_features()
-        layout = self.index.layout
-        tiles = layout.of_kind(TileKind.TACTILE) if layout is not None else []
-        if tactile_source == "auto":
-            tactile_source = "features" if features else "canvas"
-        if tactile_source == "features" and not features:
-            raise DatasetError(
-                "the dataset stores no tactile video features; ingest with view features or use "
-                "tactile_source='canvas'",
-                file=self.index.root,
-            )
-        if tactile_source == "canvas" and not tiles:
-            raise DatasetError(
-                "the canvas layout has no tactile tiles (or the dataset has no meta/tacdata.json)",
-                file=self.index.root,
-            )
-        if tactile_source not in ("features", "canvas"):
-            raise DatasetError(f"tactile_source={tactile_source!r} must be auto, features or canvas")
-        self.tactile_source = tactile_source
-        self.tactile_keys = tuple(f.key for f in features) if tactile_source == "features" else ()
-        self._tiles = tuple(tiles)
+        self.tactile_keys = tuple(self._tactile_features()) if self.tactile_source == "features" else ()
 
     @staticmethod
     def _check_delays(delay: int | Sequence[int] | None) -> np.ndarray | None:
@@ -108,17 +109,19 @@ class Stage2Dataset(Stage1Dataset):
         ep, t = self.locate(i)
         m, d = self._draw(i, ep, t)
         sample = self._numeric(ep, t)
-        rows, pad = clip_window(t, self.spec.frame_offsets, ep.length)
-        now = t + m
-        if self.tactile_source == "canvas":
-            both = self.frames(ep, self.index.canvas_key, np.concatenate([rows, now]))
-            sample["frames"] = both[: len(rows)]
-            now_frames = both[len(rows) :]
-            views = [now_frames[:, :, tl.y : tl.y + tl.h, tl.x : tl.x + tl.w] for tl in self._tiles]
+        if self.clip == "current":
+            rows, pad = np.array([t], dtype=np.int64), np.zeros(1, dtype=bool)
         else:
-            sample["frames"] = self.frames(ep, self.index.canvas_key, rows)
-            views = [self.frames(ep, key, now) for key in self.tactile_keys]
-        sample["tactile_now"] = self._stack_views(views)
+            rows, pad = clip_window(t, self.spec.frame_offsets, ep.length)
+        now = t + m
+        canvas_now = None
+        if self.tactile_source == "canvas":  # one decode pass for the clip and the offsets
+            both = self.canvas(ep, np.concatenate([rows, now]))
+            canvas, canvas_now = both[: len(rows)], both[len(rows) :]
+        else:
+            canvas = self.canvas(ep, rows)
+        self._add_clip(sample, ep, rows, canvas)
+        sample["tactile_now"] = self._fit_now(_stack_views(self.tactile_views(ep, now, canvas_now)))
         sample["frames_is_pad"] = torch.from_numpy(pad)
         for key in self.video_keys:
             sample[f"video.{key}"] = self.frames(ep, key, rows)
@@ -134,20 +137,21 @@ class Stage2Dataset(Stage1Dataset):
             sample["writeback_mask"] = torch.from_numpy((steps[None, :] >= start[:, None]) & valid)
         return sample
 
-    def _stack_views(self, views: list[torch.Tensor]) -> torch.Tensor:
-        """``V`` views ``(K, 3, h, w)`` to ``(K, V, 3, H, W)`` at ``tactile_size``, channels last in memory.
+    def _fit_now(self, views: torch.Tensor) -> torch.Tensor:
+        """``(K, V, 3, h, w)`` views stretched to ``tactile_size`` (like the canvas stretches them).
 
-        Views are stretched like the canvas stretches tactile views (``fit_image``). Copies go
-        through numpy: a torch copy would wake its OpenMP pool, whose spinning threads slow
-        the decoder in the same process.
+        8-bit views take the canvas's own resize (``fit_image``), so a raw stored view equals
+        its canvas tile; maps in [-1, 1] are resized as floats.
         """
+        if self.tactile_size is None or tuple(views.shape[-2:]) == self.tactile_size:
+            return views
+        if views.dtype != torch.uint8:
+            grey = self.tactile.mode is TactileMode.STRESS
+            return fit_view(views, self.tactile_size, Fit.STRETCH, grey=grey)
         h, w = self.tactile_size
-        out = np.empty((views[0].shape[0], len(views), h, w, 3), dtype=np.uint8)
-        for v, view in enumerate(views):
-            hwc = view.permute(0, 2, 3, 1).numpy()
-            if hwc.shape[1:3] == (h, w):
-                out[:, v] = hwc
-            else:
-                for k, image in enumerate(hwc):
-                    out[k, v] = fit_image(np.ascontiguousarray(image), w, h, Fit.STRETCH)
+        hwc = views.permute(0, 1, 3, 4, 2).numpy()
+        out = np.empty((*hwc.shape[:2], h, w, 3), dtype=np.uint8)
+        for k in range(hwc.shape[0]):
+            for v in range(hwc.shape[1]):
+                out[k, v] = fit_image(np.ascontiguousarray(hwc[k, v]), w, h, Fit.STRETCH)
         return torch.from_numpy(out).permute(0, 1, 4, 2, 3)

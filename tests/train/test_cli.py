@@ -25,7 +25,7 @@ def test_train_stats_and_sample(train_dataset: Path, tmp_path: Path) -> None:
     assert len(list(tmp_path.glob("norm_stats-*.json"))) == 1
     result = runner.invoke(app, ["train", "sample", str(train_dataset), "--stage", "2", "--upstream"])
     assert result.exit_code == 0, result.output
-    assert "tactile_now: (4, 2, 3, 128, 128) torch.uint8" in result.output
+    assert "tactile_now: (4, 2, 3, 256, 256) torch.float32" in result.output
 
 
 def test_train_errors(train_dataset: Path, tmp_path: Path) -> None:

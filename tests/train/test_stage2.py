@@ -30,12 +30,14 @@ def _lerobot_frames(index: DatasetIndex, key: str, ep: int, rows: np.ndarray) ->
 
 def test_shapes_masks_and_offsets_within_bounds(train_dataset: Path, index: DatasetIndex) -> None:
     ds = Stage2Dataset(train_dataset, index=index, progress=False)
-    assert ds.tactile_source == "features"  # the dataset stores tactile view features
+    assert ds.tactile_source == "canvas"  # the default: the canvas tiles, already decoded
+    assert Stage2Dataset(train_dataset, index=index, tactile_source="auto").tactile_source == "features"
     for i in (0, 100, index.episodes[0].length - 3, len(ds) - 1):
         s = ds[i]
         ep, t = ds.locate(i)
         m = s["tactile_offset"]
-        assert s["tactile_now"].shape == (4, 2, 3, 128, 128) and s["tactile_now"].dtype == torch.uint8
+        assert s["tactile_now"].shape == (4, 2, 3, 128, 128) and s["tactile_now"].dtype == torch.float32
+        assert s["tactile"].shape == (13, 2, 3, 128, 128) and s["tactile_mode"] == "stress"
         assert m.shape == (4,) and m.dtype == torch.int64
         assert (m >= 0).all() and (m < min(48, ep.length - t)).all()
         steps = torch.arange(48)
@@ -61,7 +63,7 @@ def test_offsets_reproducible_from_the_seed(train_dataset: Path, index: DatasetI
 
 
 def test_tactile_views_equal_stored_tactile_frames(train_dataset: Path, index: DatasetIndex) -> None:
-    ds = Stage2Dataset(train_dataset, index=index, tactile_source="features")
+    ds = Stage2Dataset(train_dataset, index=index, tactile_source="features", tactile="raw")
     for i in (15, 500):
         s = ds[i]
         ep, t = ds.locate(i)
@@ -73,7 +75,7 @@ def test_tactile_views_equal_stored_tactile_frames(train_dataset: Path, index: D
 
 
 def test_tactile_views_cropped_from_canvas(train_dataset: Path, index: DatasetIndex) -> None:
-    ds = Stage2Dataset(train_dataset, index=index, tactile_source="canvas", seed=1)
+    ds = Stage2Dataset(train_dataset, index=index, tactile_source="canvas", seed=1, tactile="raw")
     tiles = index.layout.of_kind(TileKind.TACTILE) if index.layout else []
     s = ds[222]
     ep, t = ds.locate(222)
@@ -83,6 +85,11 @@ def test_tactile_views_cropped_from_canvas(train_dataset: Path, index: DatasetIn
         np.testing.assert_array_equal(s["tactile_now"][:, v].permute(0, 2, 3, 1).numpy(), crop)
     stage1_frames = _lerobot_frames(index, index.canvas_key, ep.index, t + 4 * np.arange(13))
     np.testing.assert_array_equal(s["frames"].permute(0, 2, 3, 1).numpy(), stage1_frames)
+    assert "tactile" not in s  # raw tiles: to_upstream crops them from the canvas
+    current = Stage2Dataset(train_dataset, index=index, seed=1, tactile="raw", clip="current")[222]
+    assert current["frames"].shape == (1, 3, 256, 640) and current["frames_is_pad"].tolist() == [False]
+    assert torch.equal(current["frames"][0], s["frames"][0])
+    assert torch.equal(current["tactile_now"], s["tactile_now"])
 
 
 def test_write_back_delay_replay(train_dataset: Path, index: DatasetIndex) -> None:
@@ -116,7 +123,7 @@ def test_bad_stage2_options(train_dataset: Path, plain_dataset: Path, index: Dat
         Stage2Dataset(train_dataset, index=index, offsets_per_chunk=0)
     with pytest.raises(DatasetError, match="write_back_delay=-1 must be one or more integers >= 0"):
         Stage2Dataset(train_dataset, index=index, write_back_delay=-1)
-    with pytest.raises(DatasetError, match="tactile_source='nope' must be auto, features or canvas"):
+    with pytest.raises(DatasetError, match="tactile_source='nope' must be 'canvas' or 'features'"):
         Stage2Dataset(train_dataset, index=index, tactile_source="nope")  # type: ignore[arg-type]
     with pytest.raises(DatasetError, match="the canvas layout has no tactile tiles"):
         Stage2Dataset(plain_dataset, tactile_source="canvas", progress=False)

@@ -62,7 +62,8 @@ def test_tiny_model_trains_stage1_then_stage2(train_dataset: Path) -> None:
     torch.manual_seed(0)
     index = DatasetIndex.open(train_dataset)
     split = split_episodes(list(index.episodes), val_fraction=0.0, seed=0)
-    stage1 = Stage1Dataset(train_dataset, index=index, episodes=split.train, progress=False)
+    # the tiny model reads the canvas only: raw mode skips the tactile maps of the clip
+    stage1 = Stage1Dataset(train_dataset, index=index, episodes=split.train, progress=False, tactile="raw")
     picks = np.random.default_rng(0).choice(len(stage1), size=16, replace=False).tolist()
     model = TinyTacPAC(canvas_token_geometry(index.layout))  # type: ignore[arg-type]
 

@@ -196,7 +196,9 @@ class TinyTacPAC(nn.Module):
         updated = torch.where(
             executed[..., None], gt[:, None], plan[:, None]
         )  # executed prefix = ground truth
-        flat = tac.reshape(b * k * tac.shape[2], *tac.shape[3:]).float() / 127.5 - 1
+        flat = tac.reshape(b * k * tac.shape[2], *tac.shape[3:]).float()
+        if tac.dtype == torch.uint8:  # raw tiles; stress and residual maps are already in [-1, 1]
+            flat = flat / 127.5 - 1
         tac_tok = (
             F.avg_pool2d(flat, 32)
             .reshape(b * k, tac.shape[2], 3, -1)

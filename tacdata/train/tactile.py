@@ -1,0 +1,192 @@
+"""Tactile values as upstream TacPAC's loader feeds them: stress maps, signed residuals or raw.
+
+Upstream (``starVLA/dataloader/vla/tactile_stress.py``) turns every tactile view into a map
+in [-1, 1] before the model sees it; the model's tactile branch only clamps to [-1, 1]. Per
+tactile view and per episode (DESIGN.md, "Tactile values"):
+
+* ``stress``: grey ``g = RGB . (0.299, 0.587, 0.114)``; from the episode's first
+  ``baseline_frames`` frames ``baseline`` = per-pixel median and ``noise`` = per-pixel 99th
+  percentile of ``|g - baseline|``; per frame ``cleaned = max(|g - baseline| - noise -
+  margin, 0)``, Gaussian blur of ``blur_sigma`` (OpenCV's kernel-from-sigma rule: 8 sigma + 1
+  taps for float images, reflect-101 borders), value ``2 * clip(cleaned * gain / 255, 0, 1) - 1``
+  on all three channels.
+* ``residual`` (upstream's "signed" mode): ``clip((frame - frame_0) / 255, -1, 1)`` per channel.
+* ``raw``: 8-bit frames, not flagged tactile (upstream's raw mode sends them down the RGB branch).
+
+The blur is separable and runs as two :func:`scipy.ndimage.correlate1d` passes over a whole
+stack of frames: the same numbers as ``cv2.GaussianBlur`` (to float rounding), without
+OpenCV's thread pool, which is not safe to use in a forked ``DataLoader`` worker.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from tacdata.errors import DatasetError
+
+__all__ = [
+    "BaselineCache",
+    "TactileMode",
+    "TactileTransform",
+    "compute_baseline",
+    "gaussian_kernel",
+    "to_gray",
+]
+
+GRAY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float32)
+
+
+class TactileMode(enum.StrEnum):
+    """What tactile views hold when they reach the model."""
+
+    STRESS = "stress"  # upstream's training config (tactile_residual_mode: stress)
+    RESIDUAL = "residual"  # upstream's code default ("signed")
+    RAW = "raw"  # 8-bit frames through the RGB branch
+
+
+def to_gray(rgb: np.ndarray) -> np.ndarray:
+    """``(..., H, W, 3)`` RGB to ``(..., H, W)`` float32 grey (BT.601 weights, float32 math)."""
+    return rgb.astype(np.float32) @ GRAY_WEIGHTS
+
+
+@functools.lru_cache(maxsize=8)
+def gaussian_kernel(sigma: float) -> np.ndarray:
+    """OpenCV's ``GaussianBlur(ksize=(0, 0), sigma)`` kernel for float images.
+
+    Size ``round(8 sigma + 1) | 1`` taps, ``exp(-x^2 / (2 sigma^2))`` normalised to sum 1.
+    """
+    size = int(np.floor(sigma * 4 * 2 + 1 + 0.5)) | 1
+    x = np.arange(size, dtype=np.float64) - (size - 1) / 2
+    kernel = np.exp(-(x * x) / (2 * sigma * sigma))
+    return (kernel / kernel.sum()).astype(np.float32)
+
+
+def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grey frames ``(N, H, W)`` to ``(median baseline, 99th-percentile noise floor)``, float32."""
+    stack = gray.astype(np.float32)
+    baseline = np.median(stack, axis=0).astype(np.float32)
+    noise = np.percentile(np.abs(stack - baseline), 99, axis=0).astype(np.float32)
+    return baseline, noise
+
+
+@dataclass(frozen=True)
+class TactileTransform:
+    """A tactile mode and its options; defaults are upstream's (``tactile_stress.py``).
+
+    Attributes:
+        mode: ``stress`` (default, upstream's training default), ``residual`` or ``raw``.
+        gain: Stress gain (``tactile_stress_gain``, 10).
+        margin: Grey levels subtracted above the noise floor (2).
+        blur_sigma: Gaussian blur sigma in pixels of the view the transform sees (2; 0 = none).
+        baseline_frames: Episode frames the stress baseline and noise floor come from
+            (``tactile_stress_baseline_frames``, 15).
+    """
+
+    mode: TactileMode = TactileMode.STRESS
+    gain: float = 10.0
+    margin: float = 2.0
+    blur_sigma: float = 2.0
+    baseline_frames: int = 15
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "mode", TactileMode(self.mode))
+        except ValueError:
+            raise DatasetError(
+                f"tactile mode {self.mode!r} must be one of {', '.join(m.value for m in TactileMode)}"
+            ) from None
+        if self.baseline_frames < 1 or self.gain <= 0 or self.blur_sigma < 0 or self.margin < 0:
+            raise DatasetError(
+                f"tactile options need baseline_frames >= 1, gain > 0, blur_sigma >= 0 and margin >= 0, "
+                f"got {self}"
+            )
+
+    @property
+    def flagged(self) -> bool:
+        """Whether views are sent flagged ``image_is_tactile`` (every mode but raw)."""
+        return self.mode is not TactileMode.RAW
+
+    @property
+    def reference_frames(self) -> int:
+        """Episode frames the per-episode reference needs (15 for stress, 1 for residual, 0 for raw)."""
+        return {TactileMode.STRESS: self.baseline_frames, TactileMode.RESIDUAL: 1}.get(self.mode, 0)
+
+    def reference(self, first: np.ndarray) -> Any:
+        """The per-episode reference from a view's first frames ``(N, H, W, 3)`` uint8."""
+        if self.mode is TactileMode.STRESS:
+            return compute_baseline(to_gray(first))
+        if self.mode is TactileMode.RESIDUAL:
+            return first[0].astype(np.float32)
+        return None
+
+    def apply(self, frames: np.ndarray, reference: Any) -> np.ndarray:
+        """Frames ``(N, H, W, 3)`` uint8 of one view to ``(N, H, W, 3)`` float32 in [-1, 1].
+
+        ``raw`` returns the frames unchanged (uint8).
+        """
+        if self.mode is TactileMode.RAW:
+            return frames
+        if self.mode is TactileMode.RESIDUAL:
+            out = (frames.astype(np.float32) - reference) / np.float32(255.0)
+            return np.clip(out, -1.0, 1.0, out=out)
+        baseline, noise = reference
+        cleaned = np.abs(to_gray(frames) - baseline)
+        cleaned -= noise
+        cleaned -= np.float32(self.margin)
+        np.maximum(cleaned, 0.0, out=cleaned)
+        if self.blur_sigma > 0:
+            kernel = gaussian_kernel(float(self.blur_sigma))
+            ndimage.correlate1d(cleaned, kernel, axis=-1, mode="mirror", output=cleaned)
+            ndimage.correlate1d(cleaned, kernel, axis=-2, mode="mirror", output=cleaned)
+        stress = np.clip(cleaned * np.float32(self.gain / 255.0), 0.0, 1.0)
+        value = stress * np.float32(2.0) - np.float32(1.0)
+        return np.repeat(value[..., None], 3, axis=-1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode.value,
+            "gain": self.gain,
+            "margin": self.margin,
+            "blur_sigma": self.blur_sigma,
+            "baseline_frames": self.baseline_frames,
+        }
+
+
+class BaselineCache:
+    """Per-episode tactile references of one process, least recently used dropped first.
+
+    Each entry is one view of one episode: two ``H x W`` float32 maps for stress, one frame for
+    residual, whatever the episode's length, so a worker's memory is bounded by
+    ``max_entries`` views. Not pickled: every ``DataLoader`` worker builds its own.
+    """
+
+    def __init__(self, max_entries: int = 64) -> None:
+        self.max_entries = max_entries
+        self._entries: OrderedDict[Hashable, Any] = OrderedDict()
+        self.misses = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"max_entries": self.max_entries, "_entries": OrderedDict(), "misses": 0}
+
+    def get(self, key: Hashable, compute: Callable[[], Any]) -> Any:
+        """The cached value of ``key``, computing it on a miss."""
+        if key in self._entries:
+            self._entries.move_to_end(key)
+            return self._entries[key]
+        self.misses += 1
+        value = compute()
+        self._entries[key] = value
+        while len(self._entries) > self.max_entries:
+            self._entries.popitem(last=False)
+        return value
+
+    def __len__(self) -> int:
+        return len(self._entries)

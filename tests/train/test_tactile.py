@@ -1,0 +1,108 @@
+"""Tactile maps equal upstream's formulas, written out here, on real decoded tiles and views.
+
+The reference decodes with LeRobot's own pyav path, computes grey, median baseline and
+99th-percentile noise floor with numpy and blurs with OpenCV's ``GaussianBlur`` (what upstream
+calls), frame by frame in this process.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from tacdata.errors import DatasetError
+from tacdata.train import DatasetIndex, Stage1Dataset, TactileTransform
+from tacdata.train.decode import LeRobotFrameDecoder
+from tacdata.train.index import EpisodeInfo
+from tacdata.train.tactile import BaselineCache
+
+from .conftest import FOREIGN_TACTILE, FOREIGN_VISUAL
+
+WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float32)
+
+
+def _stress(frames: np.ndarray, first: np.ndarray, gain=10.0, margin=2.0, sigma=2.0) -> np.ndarray:  # type: ignore[no-untyped-def]
+    base_gray = first.astype(np.float32) @ WEIGHTS
+    baseline = np.median(base_gray, axis=0)
+    noise = np.percentile(np.abs(base_gray - baseline), 99, axis=0)
+    out = []
+    for frame in frames:
+        gray = frame.astype(np.float32) @ WEIGHTS
+        cleaned = np.maximum(np.abs(gray - baseline) - noise - margin, 0.0).astype(np.float32)
+        if sigma > 0:
+            cleaned = cv2.GaussianBlur(cleaned, (0, 0), sigmaX=sigma, sigmaY=sigma)
+        stress = np.clip(cleaned * gain / 255.0, 0.0, 1.0)
+        out.append(np.repeat((stress * 2.0 - 1.0)[..., None], 3, axis=2))
+    return np.stack(out)
+
+
+def _residual(frames: np.ndarray, first: np.ndarray) -> np.ndarray:
+    return np.clip((frames.astype(np.float32) - first[0].astype(np.float32)) / 255.0, -1.0, 1.0)
+
+
+def _decode(ix: DatasetIndex, ep: EpisodeInfo, key: str, rows: np.ndarray) -> np.ndarray:
+    path, from_ts = ep.videos[key]
+    return LeRobotFrameDecoder().decode(path, (from_ts + ix.timestamp[ep.start + rows]).tolist())
+
+
+@pytest.fixture(scope="module")
+def index(train_dataset: Path) -> DatasetIndex:
+    return DatasetIndex.open(train_dataset)
+
+
+def test_canvas_tiles_match_the_formulas_in_both_episodes_of_a_shared_video(index: DatasetIndex) -> None:
+    stress = Stage1Dataset(index.root, index=index, progress=False)
+    residual = Stage1Dataset(index.root, index=index, stats=stress.stats, tactile="residual")
+    tiles = [t for t in index.layout.tiles if t.kind == "tactile"]  # type: ignore[union-attr]
+    second = index.episodes[1]
+    assert second.videos[index.canvas_key][1] > 1.0  # not the file's first episode
+    for ep in (index.episodes[0], second):
+        rows = np.array([0, 3, 14, 60, 115, 130, 200, ep.length - 1])  # before, at and after contact
+        canvas = _decode(index, ep, index.canvas_key, np.concatenate([np.arange(15), rows]))
+        first, frames = canvas[:15], canvas[15:]
+        got_s, got_r = stress.tactile_views(ep, rows), residual.tactile_views(ep, rows)
+        for v, t in enumerate(tiles):
+            tile = (slice(None), slice(t.y, t.y + t.h), slice(t.x, t.x + t.w))
+            want = _stress(frames[tile], first[tile])
+            np.testing.assert_allclose(got_s[v], want, atol=1e-5, rtol=0)
+            np.testing.assert_allclose(got_r[v], _residual(frames[tile], first[tile]), atol=1e-5, rtol=0)
+            assert want.max() > 0.5 and want.min() == -1.0  # the check sees contact and rest
+        assert got_s[0].dtype == np.float32 and got_s[0].shape == (len(rows), 128, 128, 3)
+
+
+def test_named_options_and_features_of_an_episode_starting_in_contact(foreign_dataset: Path) -> None:
+    """A LeRobot-written dataset: the baseline frames of episode 0 are already in contact."""
+    opts = TactileTransform(gain=4.0, margin=0.5, blur_sigma=1.5, baseline_frames=6)
+    ds = Stage1Dataset(
+        foreign_dataset,
+        visual_keys=FOREIGN_VISUAL,
+        tactile_keys=FOREIGN_TACTILE,
+        tactile=opts,
+        tactile_source="features",
+        progress=False,
+    )
+    ix = ds.index
+    for ep in ix.episodes.values():
+        rows = np.array([0, 5, 17, ep.length - 1])
+        got = ds.tactile_views(ep, rows)
+        for v, key in enumerate(FOREIGN_TACTILE):
+            first = _decode(ix, ep, key, np.arange(6))
+            want = _stress(_decode(ix, ep, key, rows), first, gain=4.0, margin=0.5, sigma=1.5)
+            np.testing.assert_allclose(got[v], want, atol=1e-5, rtol=0)
+            assert got[v].shape == (4, 120, 160, 3)  # the view's own pixels, before any resize
+    sample = ds[3]
+    assert sample["frames"].shape == (13, 3, 256, 640)  # canvas composed from the camera features
+    assert sample["tactile"].shape == (13, 2, 3, 120, 160)
+
+
+def test_references_are_per_episode_and_bounded() -> None:
+    cache = BaselineCache(max_entries=3)
+    for ep in range(10):
+        cache.get((ep, "canvas"), lambda: (np.zeros((128, 128), np.float32),) * 2)
+    assert len(cache) == 3 and cache.misses == 10
+    cache.get((9, "canvas"), lambda: pytest.fail("recomputed a cached reference"))
+    with pytest.raises(DatasetError, match="tactile mode 'signed' must be one of stress, residual, raw"):
+        TactileTransform(mode="signed")  # type: ignore[arg-type]
