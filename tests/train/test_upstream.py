@@ -215,3 +215,16 @@ def test_plain_dataset_needs_canvas_views(plain_dataset: Path) -> None:
         to_upstream(ds[0])
     assert len(to_upstream(ds[0], views="canvas")["image"]) == 1
     assert np.isfinite(ds[0]["actions"].numpy()).all()
+
+
+def test_exclusion_list_from_audit(index: DatasetIndex, tmp_path: Path) -> None:
+    from tacdata.audit import write_exclusion_list
+
+    path = tmp_path / "exclude.json"
+    write_exclusion_list(path, [1])
+    full = Stage1Dataset(index.root, index=index, progress=False, cache_dir=tmp_path)
+    kept = Stage1Dataset(index.root, index=index, progress=False, cache_dir=tmp_path, exclude_episodes=path)
+    assert kept.episodes == (0,) and len(kept) == index.episodes[0].length
+    assert kept.stats.key != full.stats.key  # statistics leave the excluded episode out too
+    with pytest.raises(DatasetError, match=r"excluded episodes \[9\] are not in the dataset"):
+        Stage1Dataset(index.root, index=index, progress=False, exclude_episodes=[9])
