@@ -32,6 +32,6 @@ def test_train_errors(train_dataset: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, ["train", "stats", str(train_dataset), "--horizon", "40"])
     assert result.exit_code == 2 and "action_horizon=40 must equal" in result.output
     result = runner.invoke(app, ["train", "geometry", str(tmp_path)])
-    assert result.exit_code == 2 and "not a tacdata dataset" in result.output
+    assert result.exit_code == 2 and "not a LeRobot dataset" in result.output
     result = runner.invoke(app, ["train", "sample", str(train_dataset), "--index", "100000"])
     assert result.exit_code == 2 and "out of range" in result.output
