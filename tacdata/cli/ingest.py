@@ -10,6 +10,7 @@ import typer
 
 from tacdata.cli.common import EXIT_FAILED, AddressOption, ExecutorOption, choose_executor, fail, progress_bar
 from tacdata.errors import TacdataError
+from tacdata.modes import TactileMode
 
 
 def ingest(
@@ -32,8 +33,9 @@ def ingest(
         bool, typer.Option(help="Also store each view as observation.images.<view>.")
     ] = False,
     tactile_video: Annotated[
-        str, typer.Option(help="Tactile view features: 'encode', or 'copy' (remux the source where 1:1).")
-    ] = "encode",
+        TactileMode,
+        typer.Option(help="Tactile view features: encode, or copy (remux the source where 1:1). (encode)"),
+    ] = TactileMode.ENCODE,
     canvas_codec: Annotated[str, typer.Option(help="Canvas encoder.")] = "libsvtav1",
     canvas_crf: Annotated[int, typer.Option(help="Canvas CRF.")] = 30,
     canvas_gop: Annotated[int, typer.Option(help="Canvas keyframe interval (frames).")] = 2,
@@ -70,25 +72,21 @@ def ingest(
     Example: tacdata ingest raw/ --out datasets/plug --workers 4 --view-features --tactile-video copy
     (on a cluster: add --executor ray --address HEAD:6379, with --out on a filesystem every node shares)
     """
-    from tacdata.ingest import IngestOptions, ProgressEvent, ProgressKind, TactileMode
+    from tacdata.ingest import IngestOptions, ProgressEvent, ProgressKind
     from tacdata.ingest import ingest as run
     from tacdata.schema import load_schema
     from tacdata.video.encode import VideoSettings
 
-    if tactile_video not in ("encode", "copy"):
-        raise typer.BadParameter(
-            f"expected 'encode' or 'copy', got {tactile_video!r}", param_hint="--tactile-video"
-        )
     try:
         runner = choose_executor(executor, address, workers)
         rig = load_schema(schema)
         options = IngestOptions(
             repo_id=repo_id,
             canvas_video=VideoSettings(codec=canvas_codec, crf=canvas_crf, gop=canvas_gop),
-            view_features=view_features or tactile_video == "copy",
+            view_features=view_features or tactile_video is TactileMode.COPY,
             visual_video=VideoSettings(codec=view_codec, crf=view_crf, gop=view_gop),
             tactile_video=VideoSettings(codec=tactile_codec, crf=tactile_crf, gop=tactile_gop),
-            tactile_mode=TactileMode(tactile_video),
+            tactile_mode=tactile_video,
             workers=workers,
             keep_going=keep_going,
             overwrite=overwrite,

@@ -11,9 +11,7 @@ from tqdm import tqdm
 
 from tacdata.cli.common import EXIT_USAGE, fail, progress_bar
 from tacdata.errors import TacdataError
-
-_VIDEO_CHOICES = ("auto", "stream", "asset", "image")
-_HEVC_CHOICES = ("auto", "keep", "av1")
+from tacdata.modes import HevcMode, VideoChoice
 
 
 def view(
@@ -36,8 +34,9 @@ def view(
         bool, typer.Option("--serve", help="Serve over gRPC and a web viewer (Ctrl-C to stop).")
     ] = False,
     video: Annotated[
-        str, typer.Option(help="Video method: auto, stream (packets), asset (MP4) or image (decoded).")
-    ] = "auto",
+        VideoChoice,
+        typer.Option(help="Video method: auto, stream (packets), asset (MP4) or image (decoded). (auto)"),
+    ] = VideoChoice.AUTO,
     phases: Annotated[
         bool, typer.Option("--phases/--no-phases", help="Log tactile activity c_t and the phases.")
     ] = True,
@@ -50,12 +49,12 @@ def view(
         ),
     ] = None,
     hevc: Annotated[
-        str,
+        HevcMode,
         typer.Option(
             help="HEVC videos: keep (the native viewer plays them), av1 (re-encode for web viewers; "
             "most browsers cannot decode HEVC) or auto (av1 with --serve, else keep). (auto)"
         ),
-    ] = "auto",
+    ] = HevcMode.AUTO,
     plot_window: Annotated[
         float | None,
         typer.Option(
@@ -71,16 +70,11 @@ def view(
     Without --save or --serve a native viewer is spawned. Examples:
     tacdata view raw --episode 0 --episode 3;  tacdata view dataset --save ep0.rrd
     """
-    from tacdata.view import VideoMethod
     from tacdata.view import view as run_view
 
     if save is not None and serve:
         raise typer.BadParameter("choose one of --save and --serve")
-    if video not in _VIDEO_CHOICES:
-        raise typer.BadParameter(f"--video must be one of {', '.join(_VIDEO_CHOICES)}, got {video!r}")
-    if hevc not in _HEVC_CHOICES:
-        raise typer.BadParameter(f"--hevc must be one of {', '.join(_HEVC_CHOICES)}, got {hevc!r}")
-    prefer = None if video == "auto" else VideoMethod(video)
+    prefer = video.method
     episodes = list(episode) if episode else None
     try:
         rig = None

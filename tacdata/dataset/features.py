@@ -15,6 +15,7 @@ from typing import Any
 
 from tacdata.dataset.format import FORMAT_VERSION
 from tacdata.errors import DatasetError
+from tacdata.modes import TactileMode
 from tacdata.video.encode import VideoSettings
 
 __all__ = ["TactileMode", "VideoFeature", "VideoKind"]
@@ -26,13 +27,6 @@ class VideoKind(enum.StrEnum):
     CANVAS = "canvas"
     VISUAL = "visual"
     TACTILE = "tactile"
-
-
-class TactileMode(enum.StrEnum):
-    """How tactile view features are stored."""
-
-    ENCODE = "encode"  # decode and re-encode with the tactile settings
-    COPY = "copy"  # remux the source bitstream where frames map 1:1 onto the clock
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ so the viewer lists episodes side by side; all share the default blueprint.
 from __future__ import annotations
 
 import contextlib
-import enum
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -17,6 +16,7 @@ from typing import TYPE_CHECKING
 import rerun as rr
 
 from tacdata.errors import SourceError, TacdataError
+from tacdata.modes import HevcMode
 from tacdata.view.blueprint import build_blueprint
 from tacdata.view.episode import EpisodeLog
 from tacdata.view.video import VideoMethod
@@ -109,14 +109,6 @@ def view(
             if progress is not None:
                 progress(log)
     return logs
-
-
-class HevcMode(enum.StrEnum):
-    """What ``view`` does with HEVC videos (see ``view``'s ``hevc``)."""
-
-    AUTO = "auto"
-    KEEP = "keep"
-    AV1 = "av1"
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,6 @@ frame. Anything else is decoded frame by frame and logged as JPEG images, the la
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 import rerun as rr
 
 from tacdata.errors import DecodeError
+from tacdata.modes import VideoMethod
 from tacdata.video.decode import set_threads
 from tacdata.view.scan import Segment, VideoScan, iter_annexb, remux_segment, scan_video
 from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP, SampleTimes
@@ -42,15 +42,6 @@ ASSET_CODECS = frozenset({"h264", "hevc", "av1", "vp9"})
 #: Packets per ``send_columns`` call: bounds memory whatever the episode length.
 CHUNK = 256
 JPEG_QUALITY = 90
-
-
-class VideoMethod(enum.StrEnum):
-    """How a video reaches the viewer."""
-
-    STREAM = "stream"  # rr.VideoStream: the stored packets, Annex B, no re-encode
-    ASSET = "asset"  # rr.AssetVideo (MP4 bytes) + rr.VideoFrameReference per frame
-    IMAGE = "image"  # decoded frames as JPEG images (last resort)
-    AV1 = "av1"  # HEVC re-encoded to AV1 (rr.AssetVideo), for viewers without HEVC
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ def test_usage_errors(tmp_path: Path) -> None:
     result = runner.invoke(
         app, ["ingest", str(tmp_path), "-o", str(tmp_path / "o"), "--tactile-video", "zip"]
     )
-    assert result.exit_code == 2
+    assert result.exit_code == 2 and "'zip' is not one of" in result.output
     result = runner.invoke(
         app, ["ingest", str(tmp_path / "none"), "-o", str(tmp_path / "o"), "-s", "nope.yaml"]
     )

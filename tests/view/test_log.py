@@ -90,7 +90,7 @@ def test_cli_bad_input_exits_2(plug_session: Path, tmp_path: Path) -> None:
         app, ["view", str(plug_session), "--video", "gif", "--save", str(tmp_path / "x.rrd")]
     )
     assert result.exit_code == 2
-    assert "--video must be one of auto, stream, asset, image" in result.output
+    assert "Invalid value for '--video'" in result.output and "'gif' is not one of" in result.output
     result = runner.invoke(app, ["view", str(plug_session), "-e", "9", "--save", str(tmp_path / "x.rrd")])
     assert result.exit_code == 2
     assert "episode 9 does not exist" in result.output
