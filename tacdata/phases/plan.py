@@ -12,6 +12,7 @@ from tacdata.phases.dataset import is_dataset, plan_dataset
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import RigSchema, TaskSpec, default_schema, load_schema
 from tacdata.sources import open_episodes
+from tacdata.sources.presence import require_streams
 
 __all__ = [
     "EpisodeFailure",
@@ -92,12 +93,15 @@ def plan_sources(
                 path, plan, schema=None if schema is None else resolve_schema(schema), rig=dataset_rig
             )
             continue
-        if raw_rig is None:
+        if raw_rig is None or rig_schema is None:
             rig_schema = resolve_schema(schema)
             raw_rig = PhaseRig.from_schema(rig_schema)
         readers = sorted(open_episodes(path, schema=rig_schema), key=lambda r: r.episode_id)
+        # a recording of another rig is refused for the tactile / gripper streams it lacks first
+        needed = [v.stream for v in rig_schema.tactile_views] + [rig_schema.gripper.stream]
         for reader in readers:
             try:
+                require_streams(reader, rig_schema, needed)
                 task = task_of(reader.metadata(), raw_rig.task, episode=reader.episode_id)
             except TacdataError as exc:
                 plan.failures.append(EpisodeFailure.of(str(path), reader.episode_id, exc))

@@ -34,15 +34,20 @@ def nearest_names(name: str, have: Iterable[str], *, limit: int = _SHOWN) -> str
     return ", ".join(repr(n) for n in shown) + more
 
 
-def require_streams(reader: EpisodeReader, schema: RigSchema) -> None:
+def require_streams(reader: EpisodeReader, schema: RigSchema, names: Iterable[str] | None = None) -> None:
     """Raise when the episode lacks a stream the schema needs (every stream not ``optional``).
+
+    ``names``: only these schema streams (e.g. the tactile views and the gripper for phases).
 
     Raises:
         SourceError: Naming each missing stream (schema name and key), the nearest names the
             episode has, and the fix.
     """
     have = {s.name: s for s in reader.streams()}
-    missing = [s for s in schema.streams.values() if not s.optional and s.key not in have]
+    wanted = set(schema.streams) if names is None else set(names)
+    missing = [
+        s for s in schema.streams.values() if s.name in wanted and not s.optional and s.key not in have
+    ]
     # tactile streams first: a recording without them is not a recording of a tactile rig
     missing.sort(key=lambda s: _ORDER.index(s.kind.value))
     if not missing:

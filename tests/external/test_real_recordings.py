@@ -180,3 +180,14 @@ def test_an_internal_error_exits_3_with_one_line_and_a_saved_traceback(
     (saved,) = tmp_path.glob("*.txt")
     assert err.count("\n") == 0 and "RuntimeError: a bug" in err and str(saved) in err
     assert "Traceback" in saved.read_text() and "Traceback" not in err
+
+
+def test_phases_refuse_a_recording_without_tactile_streams_for_them(external: Path, tmp_path: Path) -> None:
+    from tacdata.phases import run_phases
+
+    bag = external / "plotjuggler/datasamples/fake_joint_state.bag"
+    run_phases([bag], tmp_path / "q2", schema="flexiv_intac_rosbag", figures=False)
+    (failed,) = json.loads((tmp_path / "q2" / "errors.json").read_text())
+    message = json.dumps(failed)
+    assert "missing topic '/cameras/left_wrist_left_tactile'" in message
+    assert "language_instruction" not in message
