@@ -1,58 +1,79 @@
 """LeRobot v3.0 datasets as episode sources: stored tactile video features and numeric data.
 
-A :class:`DatasetEpisode` implements the :class:`~tacdata.sources.EpisodeReader` interface
-over one episode of a dataset written by ``tacdata ingest`` (or any v3.0 dataset with
-``tactile`` video features): numeric features are read from the data parquet, videos are
-decoded with PyAV between the episode's ``from_timestamp`` and ``to_timestamp``, and keyframe
-flags come from the decoded frames themselves.
+Datasets are read through the format owner, :class:`tacdata.dataset.TacdataDataset` (version,
+what each video feature shows, the stored schema, episodes and their video spans). A
+:class:`DatasetEpisode` implements the :class:`~tacdata.sources.EpisodeReader` interface over
+one episode of a dataset written by ``tacdata ingest``, or of any v3.0 dataset given its
+gripper feature and tactile keys (:class:`~tacdata.phases.jobs.DatasetRigOptions`): numeric
+features are read from the data parquet, videos are decoded with PyAV inside the episode's
+span, and keyframe flags come from the decoded frames themselves.
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tacdata.dataset import TacdataDataset
+from tacdata.dataset.features import TactileMode
+from tacdata.dataset.format import INFO_FILE, is_dataset
 from tacdata.errors import DatasetError
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
-from tacdata.schema import GripperSpec, RigSchema, TaskSpec, schema_from_dict
+from tacdata.schema import GripperSpec, RigSchema, TaskSpec
 from tacdata.sources.base import Frame, StreamInfo, StreamKind, Table
 from tacdata.video.decode import iter_segment
 from tacdata.video.scale import ScaleTo
-from tacdata.video.segment import VideoSegment, video_segment
+from tacdata.video.segment import VideoSegment
 
 __all__ = ["DatasetEpisode", "is_dataset", "plan_dataset"]
 
-INFO_FILE = Path("meta") / "info.json"
+#: tacdata's legacy metadata mirror (only write-back still touches it, until the format owner
+#: gives its entries a place).
 TACDATA_FILE = Path("meta") / "tacdata.json"
 #: Warn when keyframes at this GOP would drop more than this fraction of candidate frames.
 MAX_EXPECTED_DROP = 0.10
-
-
-def is_dataset(path: Path) -> bool:
-    """Whether ``path`` is a LeRobot dataset root (it holds ``meta/info.json``)."""
-    return (Path(path) / INFO_FILE).is_file()
+#: Columns LeRobot adds to every dataset; never analysed as signals.
+_BOOKKEEPING = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 
 class DatasetEpisode:
-    """One episode of a LeRobot v3.0 dataset, read without loading the dataset class.
+    """One episode of a LeRobot v3.0 dataset, read without loading the dataset class (small
+    and picklable: it travels to worker processes).
 
     Args:
         root: Dataset root.
-        info: Parsed ``meta/info.json``.
-        row: The episode's row of ``meta/episodes`` (plain values).
+        index: ``episode_index``.
+        length: Rows of the episode.
+        fps: Dataset frame rate in Hz.
+        features: LeRobot feature entries of ``info.json``.
+        data_path: The data parquet holding its rows.
+        segments: Its span of each video feature it has.
         task: The episode's task text.
     """
 
-    def __init__(self, root: Path, *, info: dict[str, Any], row: dict[str, Any], task: str) -> None:
+    def __init__(
+        self,
+        root: Path,
+        *,
+        index: int,
+        length: int,
+        fps: float,
+        features: Mapping[str, Mapping[str, Any]],
+        data_path: Path,
+        segments: Mapping[str, VideoSegment],
+        task: str,
+    ) -> None:
         self._root = Path(root)
-        self._info = info
-        self._row = row
+        self.index = index
+        self.length = length
+        self.fps = fps
+        self._features = dict(features)
+        self._data = data_path
+        self._segments = dict(segments)
         self._task = task
-        self.index = int(row["episode_index"])
 
     @property
     def episode_id(self) -> str:
@@ -65,28 +86,16 @@ class DatasetEpisode:
     def __repr__(self) -> str:
         return f"DatasetEpisode({self._root}, {self.index})"
 
-    @property
-    def fps(self) -> float:
-        """Dataset frame rate in Hz."""
-        return float(self._info["fps"])
-
-    @property
-    def length(self) -> int:
-        """Rows of the episode."""
-        return int(self._row["length"])
-
     def streams(self) -> list[StreamInfo]:
         out = []
-        for key, feat in self._info["features"].items():
+        for key, feat in self._features.items():
             if feat.get("dtype") == "video":
-                if f"videos/{key}/chunk_index" not in self._row:
+                if key not in self._segments:
                     continue
                 kind = StreamKind.TACTILE if "tactile" in key else StreamKind.CAMERA
-                out.append(StreamInfo(name=key, kind=kind, path=self._segment(key).path, frames=self.length))
-            elif feat.get("dtype") not in ("image", "string"):
-                out.append(
-                    StreamInfo(name=key, kind=StreamKind.TABLE, path=self._data_path(), frames=self.length)
-                )
+                out.append(StreamInfo(name=key, kind=kind, path=self._segments[key].path, frames=self.length))
+            elif feat.get("dtype") not in ("image", "string") and key not in _BOOKKEEPING:
+                out.append(StreamInfo(name=key, kind=StreamKind.TABLE, path=self._data, frames=self.length))
         return out
 
     def metadata(self) -> dict[str, Any]:
@@ -95,23 +104,22 @@ class DatasetEpisode:
     def read_table(self, name: str) -> Table:
         import pyarrow.parquet as pq
 
-        feat = self._info["features"].get(name)
+        feat = self._features.get(name)
         if feat is None or feat.get("dtype") in ("video", "image"):
-            have = ", ".join(k for k, f in self._info["features"].items() if f.get("dtype") != "video")
+            have = ", ".join(k for k, f in self._features.items() if f.get("dtype") != "video")
             raise DatasetError(
                 f"no numeric feature {name!r} in the dataset (numeric features: {have})",
                 episode=self.episode_id,
                 stream=name,
                 file=self._root / INFO_FILE,
             )
-        path = self._data_path()
-        timed = "timestamp" in self._info["features"]
+        timed = "timestamp" in self._features
         columns = [name, "frame_index", *(["timestamp"] if timed else [])]
         try:
-            table = pq.read_table(path, columns=columns, filters=[("episode_index", "==", self.index)])
+            table = pq.read_table(self._data, columns=columns, filters=[("episode_index", "==", self.index)])
         except (OSError, ValueError) as exc:  # pyarrow raises ArrowInvalid (a ValueError) on bad files
             raise DatasetError(
-                f"cannot read data parquet ({exc})", episode=self.episode_id, file=path
+                f"cannot read data parquet ({exc})", episode=self.episode_id, file=self._data
             ) from exc
         order = np.argsort(table.column("frame_index").to_numpy())
         values = _as_matrix(table.column(name).to_pylist())[order]
@@ -121,33 +129,36 @@ class DatasetEpisode:
             seconds = np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)[order]
             times = np.round(seconds * 1e9).astype(np.int64)
         return Table(
-            name=name, path=path, columns={n: values[:, j] for j, n in enumerate(names)}, time_ns=times
+            name=name, path=self._data, columns={n: values[:, j] for j, n in enumerate(names)}, time_ns=times
         )
 
     def frame_times_ns(self, name: str) -> np.ndarray | None:
         return None
 
     def iter_frames(self, name: str, *, threads: bool = True, size: ScaleTo | None = None) -> Iterator[Frame]:
-        """Decode the episode's frames of a video feature between its from/to timestamps."""
-        segment = self._segment(name)
-        for f in iter_segment(segment, episode=self.episode_id, threads=threads, size=size):
+        """Decode the episode's frames of a video feature inside its span."""
+        for f in iter_segment(self.video_segment(name), episode=self.episode_id, threads=threads, size=size):
             assert f.pts_s is not None  # iter_segment times every frame
             yield Frame(index=f.index, time_ns=round(f.pts_s * 1e9), image=f.image, keyframe=f.keyframe)
 
     def source_files(self) -> list[Path]:
-        return [self._data_path(), *(s.path for s in self.streams() if s.kind is not StreamKind.TABLE)]
-
-    def _data_path(self) -> Path:
-        rel = self._info["data_path"].format(
-            chunk_index=int(self._row["data/chunk_index"]), file_index=int(self._row["data/file_index"])
-        )
-        return self._root / rel
+        return [self._data, *(s.path for s in self._segments.values())]
 
     def video_segment(self, key: str) -> VideoSegment:
-        """The episode's span of the shared MP4 of a video feature."""
-        return video_segment(self._root, self._info, self._row, key)
+        """The episode's span of the shared MP4 of a video feature.
 
-    _segment = video_segment
+        Raises:
+            DatasetError: The episode has no such video.
+        """
+        segment = self._segments.get(key)
+        if segment is None:
+            raise DatasetError(
+                f"the episode has no video feature {key!r} (videos: {', '.join(self._segments) or 'none'})",
+                episode=self.episode_id,
+                stream=key,
+                file=self._root / INFO_FILE,
+            )
+        return segment
 
 
 def plan_dataset(
@@ -156,89 +167,88 @@ def plan_dataset(
     """Add a dataset's episodes to ``plan``; warn on canvas-only storage and short GOPs.
 
     ``rig`` names the gripper feature and tactile keys of a dataset tacdata did not write
-    (or overrides what its ``meta/tacdata.json`` says).
+    (or overrides what the dataset says).
 
     Raises:
-        DatasetError: Not a v3.0 dataset, no episode metadata, or no way to find the gripper.
+        DatasetError: Not a v3.0 dataset (with LeRobot's converter), no episode metadata, or no
+            way to find the gripper.
     """
-    info = _read_json(path / INFO_FILE)
-    version = str(info.get("codebase_version", "?"))
-    if version != "v3.0":
-        raise DatasetError(
-            f"phases reads LeRobot v3.0 datasets, this one is {version}; convert it with "
-            "lerobot's convert_dataset_v21_to_v30 first",
-            file=path / INFO_FILE,
-        )
-    extra = _read_json(path / TACDATA_FILE) if (path / TACDATA_FILE).is_file() else {}
-    if schema is None and isinstance(extra.get("schema"), dict):
-        schema = schema_from_dict(extra["schema"], file=path / TACDATA_FILE)
-    videos: dict[str, dict[str, Any]] = dict(extra.get("video_features") or {})
-    tactile = [k for k, v in videos.items() if v.get("kind") == "tactile"] or [
-        k for k, f in info["features"].items() if f.get("dtype") == "video" and "tactile" in k
-    ]
+    ds = TacdataDataset.open(path)
+    if schema is None:
+        schema = ds.schema
+    videos = ds.videos
+    tactile = [v.key for v in ds.tactile_features()]
     if rig is not None and rig.tactile:
-        unknown = [k for k in rig.tactile if info["features"].get(k, {}).get("dtype") != "video"]
+        unknown = [k for k in rig.tactile if k not in videos]
         if unknown:
-            have = ", ".join(k for k, f in info["features"].items() if f.get("dtype") == "video") or "none"
             raise DatasetError(
-                f"--tactile {', '.join(unknown)}: no such video feature (video features: {have})",
+                f"--tactile {', '.join(unknown)}: no such video feature (video features: "
+                f"{', '.join(videos) or 'none'})",
                 file=path / INFO_FILE,
             )
         tactile = list(rig.tactile)
     if not tactile:
-        video_keys = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
-        if any(v.get("kind") == "canvas" for v in videos.values()) or video_keys:
+        if videos:
             plan.warnings.append(
-                f"{path}: only the canvas/visual videos are stored ({', '.join(video_keys) or 'none'}), "
+                f"{path}: only the canvas/visual videos are stored ({', '.join(videos)}), "
                 "no tactile view features; the Q2 analysis needs the tactile views at their own "
                 "resolution: re-ingest with per-view features (tactile views copied or re-encoded with "
-                "a long GOP) or run phases on the raw session. Skipped."
+                "a long GOP), run phases on the raw session, or name the tactile features with "
+                "--tactile. Skipped."
             )
         else:
             plan.warnings.append(f"{path}: the dataset stores no video at all; nothing to analyse. Skipped.")
         return
     for key in tactile:
-        gop = videos.get(key, {}).get("gop")
-        copied = videos.get(key, {}).get("mode") == "copy"
-        if not copied and isinstance(gop, int) and gop > 0 and 2 / gop > MAX_EXPECTED_DROP:
+        video = videos[key]
+        gop = video.settings.gop if video.settings is not None else None
+        if video.mode is not TactileMode.COPY and gop and 2 / gop > MAX_EXPECTED_DROP:
             plan.warnings.append(
                 f"{path}: tactile feature {key} was encoded with GOP {gop}, too short for "
                 f"keyframe-artifact analysis: removal drops about {min(1.0, 2 / gop):.0%} of frames at "
                 "lag 1 (all of them at GOP 2, LeRobot's default). Re-ingest the tactile views with "
                 "`copy` or a GOP of 120, or analyse the raw session."
             )
+    features = ds.features
     gripper = (
-        _named_gripper(info, rig, path)
+        _named_gripper(features, rig, path)
         if rig is not None and rig.gripper
-        else _dataset_gripper(info, schema, path)
+        else _dataset_gripper(features, schema, path)
     )
-    phase_rig = PhaseRig(
-        gripper=gripper, tactile_streams=tuple(tactile), fps=float(info["fps"]), task=TaskSpec()
-    )
-    for row in _episode_rows(path):
-        tasks = row.get("tasks") or []
-        task = str(tasks[0]) if len(tasks) else ""
-        episode = DatasetEpisode(path, info=info, row=row, task=task)
-        missing = [k for k in tactile if f"videos/{k}/from_timestamp" not in row]
+    phase_rig = PhaseRig(gripper=gripper, tactile_streams=tuple(tactile), fps=ds.fps, task=TaskSpec())
+    for ep in ds.episodes:
+        missing = [k for k in tactile if not ds.has_video(ep, k)]
         if missing:
             plan.failures.append(
                 EpisodeFailure.of(
                     str(path),
-                    episode.episode_id,
+                    ep.episode_id,
                     DatasetError(f"episode metadata lacks the video features {', '.join(missing)}"),
                 )
             )
             continue
-        plan.jobs.append(EpisodeJob(source=str(path), reader=episode, task=task, rig=phase_rig))
+        episode = DatasetEpisode(
+            path,
+            index=ep.index,
+            length=ep.length,
+            fps=ds.fps,
+            features=features,
+            data_path=ds.data_path(ep),
+            segments={k: ds.segment(ep, k) for k in videos if ds.has_video(ep, k)},
+            task=ep.task,
+        )
+        plan.jobs.append(EpisodeJob(source=str(path), reader=episode, task=ep.task, rig=phase_rig))
 
 
-def _named_gripper(info: dict[str, Any], rig: DatasetRigOptions, path: Path) -> GripperSpec:
+def _named_gripper(
+    features: Mapping[str, Mapping[str, Any]], rig: DatasetRigOptions, path: Path
+) -> GripperSpec:
     """The gripper named on the command line: ``FEATURE`` or ``FEATURE:NAME`` (or column number)."""
     assert rig.gripper is not None
     key, _, column = rig.gripper.partition(":")
-    feat = info["features"].get(key)
+    feat = features.get(key)
     if feat is None or feat.get("dtype") in ("video", "image", "string"):
-        have = ", ".join(k for k, f in info["features"].items() if f.get("dtype") not in ("video", "image"))
+        have = ", ".join(k for k, f in features.items() if f.get("dtype") not in ("video", "image"))
         raise DatasetError(
             f"--gripper {rig.gripper}: no numeric feature {key!r} (numeric features: {have})",
             file=path / INFO_FILE,
@@ -266,18 +276,20 @@ def _named_gripper(info: dict[str, Any], rig: DatasetRigOptions, path: Path) -> 
     return GripperSpec(stream=key, key=key, column=column, unit="m", scale_to_m=rig.gripper_scale_to_m)
 
 
-def _dataset_gripper(info: dict[str, Any], schema: RigSchema | None, path: Path) -> GripperSpec:
+def _dataset_gripper(
+    features: Mapping[str, Mapping[str, Any]], schema: RigSchema | None, path: Path
+) -> GripperSpec:
     """Where the gripper width is stored in the dataset, from the schema's feature columns."""
     if schema is not None and schema.gripper_spec is not None:
         g = schema.gripper
         for feature in schema.numeric_features:
             for col in feature.columns:
-                if col.stream == g.stream and col.column == g.column and feature.key in info["features"]:
+                if col.stream == g.stream and col.column == g.column and feature.key in features:
                     if col.offset != 0.0:
                         raise DatasetError(
                             f"gripper column {feature.key}.{col.name} has an offset; phases needs "
                             "width = stored / scale",
-                            file=path / TACDATA_FILE,
+                            file=path / INFO_FILE,
                         )
                     return GripperSpec(
                         stream=feature.key,
@@ -286,43 +298,18 @@ def _dataset_gripper(info: dict[str, Any], schema: RigSchema | None, path: Path)
                         unit=g.unit,
                         scale_to_m=g.scale_to_m / col.scale,
                     )
-    state = info["features"].get("observation.state", {})
+    state = features.get("observation.state", {})
     names = state.get("names")
     if isinstance(names, list) and "gripper" in names:
         return GripperSpec(
             stream="observation.state", key="observation.state", column="gripper", unit="m", scale_to_m=1.0
         )
     raise DatasetError(
-        "cannot find the gripper width in the dataset: no tacdata schema in meta/tacdata.json maps "
-        "it to a feature and observation.state has no `gripper` name; pass --schema",
+        "cannot find the gripper width in the dataset: no stored tacdata schema maps it to a feature "
+        "and observation.state has no `gripper` name; name it with --gripper FEATURE:NAME (or pass "
+        "--schema)",
         file=path / INFO_FILE,
     )
-
-
-def _episode_rows(path: Path) -> list[dict[str, Any]]:
-    import pyarrow.parquet as pq
-
-    files = sorted((path / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
-    if not files:
-        raise DatasetError(
-            "no episode metadata (meta/episodes/*/*.parquet); was the dataset finalised?", file=path
-        )
-    rows: list[dict[str, Any]] = []
-    for f in files:
-        table = pq.read_table(f)
-        keep = [c for c in table.column_names if not c.startswith("stats/")]
-        rows.extend(table.select(keep).to_pylist())
-    return sorted(rows, key=lambda r: int(r["episode_index"]))
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"cannot read {path.name} ({exc})", file=path) from exc
-    if not isinstance(data, dict):
-        raise DatasetError(f"{path.name} must hold a JSON object", file=path)
-    return data
 
 
 def _as_matrix(values: list[Any]) -> np.ndarray:
@@ -330,7 +317,7 @@ def _as_matrix(values: list[Any]) -> np.ndarray:
     return arr.reshape(len(values), -1)
 
 
-def _names(feature: dict[str, Any], width: int) -> list[str]:
+def _names(feature: Mapping[str, Any], width: int) -> list[str]:
     names = feature.get("names")
     if isinstance(names, dict):
         names = next(iter(names.values()), None)
