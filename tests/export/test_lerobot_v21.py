@@ -16,12 +16,12 @@ from tacdata.errors import DatasetError
 from tacdata.export import export_v21
 
 
-class Interrupted(Exception):
+class KilledError(Exception):
     """Stands in for a kill after the first episode."""
 
 
 def _stop_after_first(episode: int) -> None:
-    raise Interrupted(episode)
+    raise KilledError(episode)
 
 
 def test_interrupted_export_resumes_and_converts_back_identically(
@@ -32,7 +32,7 @@ def test_interrupted_export_resumes_and_converts_back_identically(
 
     root = full_dataset[0]
     out = tmp_path / "v21" / "plug"
-    with pytest.raises(Interrupted):
+    with pytest.raises(KilledError):
         export_v21(root, out, on_episode=_stop_after_first)
     first = out / "data" / "chunk-000" / "episode_000000.parquet"
     stamp = first.stat().st_mtime_ns
@@ -72,11 +72,11 @@ def test_export_refusals(full_dataset: tuple[Path, object], tmp_path: Path) -> N
     root = full_dataset[0]
     with pytest.raises(DatasetError, match="the export folder is the source dataset"):
         export_v21(root, root)
-    with pytest.raises(DatasetError, match=r"video features \['observation.images.nope'\] not in the dataset"):
+    with pytest.raises(DatasetError, match=r"video features \['observation.images.nope'\] not in"):
         export_v21(root, tmp_path / "x", video_keys=["observation.images.nope"])
     other = tmp_path / "other"
     shutil.copytree(root / "meta", other / "meta")
-    with pytest.raises(DatasetError, match="holds a v3.0 dataset, not a partial v2.1 export"):
+    with pytest.raises(DatasetError, match=r"holds a v3\.0 dataset, not a partial v2\.1 export"):
         export_v21(root, other)
     result = CliRunner().invoke(app, ["export", str(root), "--to", "rlds", "--out", str(tmp_path / "y")])
     assert result.exit_code == 2 and "--to 'rlds' is not supported" in result.output
