@@ -37,7 +37,7 @@ class Field:
         minimum: Smallest allowed number.
         maximum: Largest allowed number (every number must also be finite).
         nullable: ``null`` is allowed (and is the default when not required).
-        empty: A ``map`` may be empty (``{}``).
+        empty: A ``map`` may be empty (``{}``), a ``str`` may be ``""``.
         names: The keys of a ``map`` (or a ``str`` value) become LeRobot feature keys or
             file names, so they are limited to :data:`NAME_CHARS`.
         doc: What the key means (goes into the JSON Schema description).
@@ -135,7 +135,7 @@ _VIEW = _section(
 
 RIG: dict[str, Field] = _section(
     name=Field("str", required=True, doc="Schema name."),
-    description=Field("str", doc="Free text."),
+    description=Field("str", empty=True, doc="Free text (optional; datasets of tacdata 0.1 store \"\")."),
     robot_type=Field("str", required=True, doc="LeRobot `robot_type`."),
     fps=Field("int", required=True, minimum=1, maximum=100_000, doc="Control rate in Hz (the dataset fps)."),
     source=Field(
@@ -295,8 +295,8 @@ def _check_value(value: Any, spec: Field, path: str, file: Path | None) -> Any:
         return _default(spec, path, file) if spec.type in ("obj", "scalars") else None
     kind = spec.type
     if kind == "str":
-        if not isinstance(value, str) or not value:
-            raise _fail(path, "a non-empty string", value, file)
+        if not isinstance(value, str) or (not value and not spec.empty):
+            raise _fail(path, "a string" if spec.empty else "a non-empty string", value, file)
         if spec.names:
             _check_name(value, path, file)
         return value
@@ -402,7 +402,7 @@ def _json_obj(section: Mapping[str, Field]) -> dict[str, Any]:
 def _json_field(spec: Field) -> dict[str, Any]:
     out: dict[str, Any]
     if spec.type == "str":
-        out = {"type": "string", "minLength": 1}
+        out = {"type": "string", "minLength": 0 if spec.empty else 1}
     elif spec.type in ("int", "float"):
         out = {"type": "integer" if spec.type == "int" else "number"}
         if spec.minimum is not None:

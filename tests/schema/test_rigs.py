@@ -52,6 +52,8 @@ def test_camera_only_and_joint_only_rigs_load_without_a_canvas() -> None:
     assert joints.views == {} and not joints.has_canvas and joints.clock.rate == 100
     # a schema without `description` round-trips through the document stored with a dataset
     assert joints.description == "" and schema_from_dict(joints.to_dict()) == joints
+    # datasets written before this fix store `description: ""`; they still load
+    assert schema_from_dict({**JOINTS_ONLY, "description": ""}).description == ""
 
 
 def test_a_rig_with_neither_features_nor_views_is_refused() -> None:
