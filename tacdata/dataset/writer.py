@@ -41,6 +41,7 @@ class NewEpisode:
         videos: Each video feature's encoded MP4 (``length`` frames; copied, never moved).
         video_stats: Each video feature's statistics (LeRobot's per-episode image stats).
         provenance: Where it came from.
+        no_episode_stats: Columns left out of the episode's statistics.
     """
 
     task: str
@@ -49,6 +50,7 @@ class NewEpisode:
     videos: Mapping[str, Path]
     video_stats: Mapping[str, dict[str, Any]] = field(repr=False)
     provenance: EpisodeProvenance
+    no_episode_stats: frozenset[str] = frozenset()
 
 
 def dataset_features(
@@ -157,7 +159,13 @@ class TacdataWriter:
             "task_index": np.full(n, task_index, dtype=np.int64),
         }
         rows.update(episode.columns)
-        numeric = {k: v for k, v in ds.features.items() if v["dtype"] not in ("video", "image")}
+        # Columns without episode stats in the dataset (a write-back's: LeRobot's modify_features
+        # writes dataset stats only) get none here either: episode metadata files need one schema.
+        numeric = {
+            k: v
+            for k, v in ds.features.items()
+            if v["dtype"] not in ("video", "image") and k not in episode.no_episode_stats
+        }
         stats = lerobot.compute_numeric_stats({k: rows[k] for k in numeric}, numeric)
         stats.update({k: dict(v) for k, v in episode.video_stats.items()})
         metadata = lerobot.save_episode_data(ds, rows)

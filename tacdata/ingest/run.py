@@ -19,11 +19,12 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from tacdata.dataset.format import BOOKKEEPING_FEATURES, is_dataset
+from tacdata.dataset.format import is_dataset
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError, SourceError, TacdataError
 from tacdata.executor import Executor, LocalExecutor
 from tacdata.faults import fault_point
+from tacdata.ingest.appendable import check_appendable
 from tacdata.ingest.episode import STAGED_FILE, StagedEpisode, plan_video_features
 from tacdata.ingest.events import EpisodeStatus, ProgressEvent
 from tacdata.ingest.options import IngestOptions, VideoFeature
@@ -82,7 +83,7 @@ def ingest(
         Transaction.recover(out)
         fresh = _check_output(out, opts)
         if not fresh:
-            _check_features(out, schema, videos)
+            check_appendable(out, schema, videos)
         known = set() if fresh else _known_hashes(out)
         staging = sidecar(out, "staging")
         fingerprint = _fingerprint(schema, videos)
@@ -257,20 +258,6 @@ def _check_output(out: Path, opts: IngestOptions) -> bool:
             file=out,
         )
     return False
-
-
-def _check_features(out: Path, schema: RigSchema, videos: list[VideoFeature]) -> None:
-    """Refuse to append when the run would write other features than the dataset has."""
-    have = set(TacdataDataset.open(out).features) - BOOKKEEPING_FEATURES
-    want = set(schema.features) | {v.key for v in videos}
-    if have != want:
-        missing, extra = sorted(want - have), sorted(have - want)
-        raise DatasetError(
-            f"cannot append to {out}: it was written with other features (this run adds "
-            f"{', '.join(missing) or 'none'} and lacks {', '.join(extra) or 'none'}); use the same schema "
-            "and options, --overwrite, or another --out",
-            file=out,
-        )
 
 
 def _known_hashes(out: Path) -> set[str]:

@@ -77,4 +77,3 @@ def stage_job(job: StageJob, *, schema: RigSchema, options: IngestOptions) -> St
         return TacdataError(
             f"unexpected error while staging ({what}); please report it", episode=job.reader.episode_id
         )
-

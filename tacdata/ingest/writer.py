@@ -22,6 +22,7 @@ from tacdata.dataset.provenance import EpisodeProvenance
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.writer import NewEpisode, TacdataWriter, dataset_features
 from tacdata.errors import DatasetError
+from tacdata.ingest.appendable import APPEND_DEFAULTS
 from tacdata.ingest.episode import StagedEpisode
 from tacdata.ingest.options import VideoFeature
 from tacdata.ingest.stats import reduce_video_stats
@@ -91,7 +92,7 @@ class DatasetWriter:
                     file=self.root,
                     episode=staged.source_id,
                 )
-        extra = sorted(set(have) - set(want) - BOOKKEEPING_FEATURES)
+        extra = sorted(set(have) - set(want) - BOOKKEEPING_FEATURES - set(APPEND_DEFAULTS))
         if extra:
             raise DatasetError(
                 f"the dataset has features this run does not write ({', '.join(extra)}); append with the "
@@ -111,10 +112,12 @@ class DatasetWriter:
                 features=lerobot_features(self.schema, self.videos, shapes),
             )
         self.check_compatible(staged)
+        filled = self._filled(staged.length)
         episode = NewEpisode(
             task=staged.task,
             length=staged.length,
-            columns=staged.features,
+            columns={**filled, **staged.features},
+            no_episode_stats=frozenset(filled),
             videos={k: v.path for k, v in staged.videos.items()},
             video_stats={k: reduce_video_stats(np.load(v.samples)) for k, v in staged.videos.items()},
             provenance=EpisodeProvenance(
@@ -130,6 +133,17 @@ class DatasetWriter:
             ),
         )
         return self._writer.append(episode)
+
+    def _filled(self, n: int) -> dict[str, np.ndarray]:
+        """Columns of the dataset no ingest writes (a write-back's), at their append defaults."""
+        have = self._writer.features if self._writer is not None else {}
+        filled = {}
+        for key, value in APPEND_DEFAULTS.items():
+            if key in have:
+                shape = tuple(have[key]["shape"])
+                rows = (n,) if shape == (1,) else (n, *shape)  # LeRobot stores (1,) as a scalar column
+                filled[key] = np.full(rows, value, dtype=have[key]["dtype"])
+        return filled
 
     def finalize(self) -> None:
         """Close LeRobot's writers (parquet footers) and refresh the ``meta/tacdata.json`` mirror."""

@@ -1,8 +1,11 @@
 """``--write-back``: add per-frame ``c_t``, kept mask and phase labels to dataset sources.
 
-Uses LeRobot's own dataset tools (``modify_features``), which write a new copy of the dataset;
-the copy replaces the original only once it is complete, so an interruption leaves the
-original untouched.
+Uses LeRobot's own dataset tools (``modify_features``), which write a new copy of the dataset
+beside it, under the dataset's lock (:mod:`tacdata.lock`, the one ``ingest`` takes); the copy
+is swapped in atomically by :class:`~tacdata.ingest.txn.Transaction` once it is complete, so
+an interruption leaves the original untouched and a concurrent ingest waits its turn. The
+dataset stays appendable: appended episodes get these columns at
+:data:`tacdata.ingest.appendable.APPEND_DEFAULTS`.
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from tacdata.errors import DatasetError
+from tacdata.faults import fault_point
+from tacdata.ingest.txn import Transaction, sidecar
+from tacdata.lock import dataset_lock
 from tacdata.phases.contrasts import EpisodeContrast
 from tacdata.phases.dataset import TACDATA_FILE, DatasetEpisode
 from tacdata.phases.jobs import Plan
@@ -62,15 +68,24 @@ def write_back(root: Path, frames_path: Path, episodes: dict[int, int], *, optio
         episodes: Dataset episode index to the run's ``episode_index`` in ``frames.parquet``.
         options: Options of the run (recorded in ``meta/tacdata.json``).
     """
+    with dataset_lock(root) as locked:
+        fault_point("writeback.locked")
+        Transaction.recover(locked)
+        _write_back_locked(locked, frames_path, episodes, options)
+
+
+def _write_back_locked(
+    root: Path, frames_path: Path, episodes: dict[int, int], options: PhaseOptions
+) -> None:
     from lerobot.datasets.dataset_tools import modify_features
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     c_t, kept, label = _per_row_values(root, frames_path, episodes)
     dataset = LeRobotDataset(repo_id=_repo_id(root), root=root, video_backend="pyav")
     present = [f for f in FEATURES if f in dataset.meta.features]
-    tmp = root.with_name(root.name + ".phases-tmp")
-    stripped = root.with_name(root.name + ".phases-strip")
-    for folder in (tmp, stripped):
+    txn = Transaction(root)
+    stripped = sidecar(root, "phases-strip")
+    for folder in (txn.work, stripped):
         shutil.rmtree(folder, ignore_errors=True)
     try:
         if present:  # LeRobot refuses to add a feature that exists: drop the old ones first
@@ -84,21 +99,18 @@ def write_back(root: Path, frames_path: Path, episodes: dict[int, int], *, optio
                 KEPT_FEATURE: (kept, {"dtype": "bool", "shape": (1,), "names": None}),
                 PHASE_FEATURE: (label, {"dtype": "int64", "shape": (1,), "names": None}),
             },
-            output_dir=tmp,
+            output_dir=txn.work,
             repo_id=dataset.repo_id,
         )
+        _add_stats(txn.work, {C_T_FEATURE: c_t, KEPT_FEATURE: kept, PHASE_FEATURE: label})
+        _carry_extra_meta(root, txn.work, options)
     except (ValueError, KeyError, OSError) as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
+        txn.abort()
         raise DatasetError(f"write-back failed ({exc}); the dataset is unchanged", file=root) from exc
     finally:
         shutil.rmtree(stripped, ignore_errors=True)
-    _add_stats(tmp, {C_T_FEATURE: c_t, KEPT_FEATURE: kept, PHASE_FEATURE: label})
-    _carry_extra_meta(root, tmp, options)
-    old = root.with_name(root.name + ".phases-old")
-    shutil.rmtree(old, ignore_errors=True)
-    root.rename(old)
-    tmp.rename(root)
-    shutil.rmtree(old)
+    fault_point("writeback.commit")
+    txn.commit()
 
 
 def _per_row_values(

@@ -18,9 +18,13 @@ from pathlib import Path
 
 import pytest
 
+from tacdata.ingest import IngestOptions, TactileMode
+
 REPO = Path(__file__).resolve().parents[2]
 #: Tiny views: the codecs and every file are real, the pixels few.
 TINY = {"rgb_size": (48, 64), "tactile_size": (60, 80), "second_third_view": False}
+#: ``tacdata ingest --tactile-video copy --workers 1``: tactile views stored, so phases can read it.
+TINY_DATASET_ARGS = ("--tactile-video", "copy", "--workers", "1")
 
 
 @dataclass
@@ -131,6 +135,13 @@ def short_plug() -> str:
     return name
 
 
+def _tiny_dataset_options() -> IngestOptions:
+    return IngestOptions(view_features=True, tactile_mode=TactileMode.COPY, workers=1)
+
+
+TINY_DATASET = _tiny_dataset_options()
+
+
 @pytest.fixture(scope="session")
 def tiny_raw(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Three tiny, short episodes in the Flexiv folder layout."""
@@ -150,8 +161,18 @@ def tiny_dataset(tiny_raw: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     from tacdata.schema import default_schema
 
     out = tmp_path_factory.mktemp("faults dataset") / "tiny"
-    ingest([tiny_raw], schema=default_schema(), out=out, workers=1)
+    ingest([tiny_raw], schema=default_schema(), out=out, options=TINY_DATASET)
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_extra(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One more short episode, not in ``tiny_dataset``: what an append adds."""
+    from tacdata.synth import SynthConfig, record_session
+
+    root = tmp_path_factory.mktemp("faults extra")
+    record_session(root, SynthConfig(tasks=(short_plug(),), episodes=1, seed=11, **TINY))
+    return root
 
 
 @pytest.fixture

@@ -15,7 +15,7 @@ from tacdata.ingest import ingest
 from tacdata.ingest.txn import sidecar
 from tacdata.lock import lock_path
 from tacdata.schema import default_schema
-from tests.faults.conftest import Held, session_processes
+from tests.faults.conftest import TINY_DATASET, TINY_DATASET_ARGS, Held, session_processes
 
 
 def content(root: Path) -> dict[str, object]:
@@ -36,7 +36,7 @@ def _flat(stats: dict[str, dict[str, list[float]]]) -> dict[str, np.ndarray]:
 
 
 def _resume_equals(raw: Path, out: Path, reference: Path) -> None:
-    ingest([raw], schema=default_schema(), out=out, workers=1)
+    ingest([raw], schema=default_schema(), out=out, options=TINY_DATASET)
     got, want = content(out), content(reference)
     got_stats, want_stats = _flat(got.pop("stats")), _flat(want.pop("stats"))  # type: ignore[arg-type]
     assert got == want
@@ -52,7 +52,11 @@ def test_kill9_of_multiworker_ingest_leaves_no_process(
     tiny_raw: Path, tiny_dataset: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "killed"
-    run = Held(["ingest", tiny_raw, "--out", out, "--workers", 3], {"ingest.stage": "hold"}, tmp_path / "f")
+    run = Held(
+        ["ingest", tiny_raw, "--out", out, "--tactile-video", "copy", "--workers", 3],
+        {"ingest.stage": "hold"},
+        tmp_path / "f",
+    )
     run.wait_reached("ingest.stage", count=2)
     assert len(session_processes(run.proc.pid)) >= 3  # the command, its forkserver and workers
     run.kill()
@@ -70,7 +74,7 @@ def test_kill9_at_each_stage_then_resume_is_equal(tiny_raw: Path, tiny_dataset: 
     out = tmp_path / "killed"
     # one run killed per stage, each resuming the last; commits every episode so every stage recurs
     for point in ("ingest.appended", "ingest.commit", "ingest.committed"):
-        args = ["ingest", tiny_raw, "--out", out, "--workers", 1, "--commit-every", 0]
+        args = ["ingest", tiny_raw, "--out", out, *TINY_DATASET_ARGS, "--commit-every", 0]
         killed = Held(args, {point: "kill"}, tmp_path / point).finish()
         assert killed.code == -signal.SIGKILL, killed
         if (out / "meta" / "info.json").exists():
