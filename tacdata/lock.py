@@ -18,51 +18,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from tacdata.errors import DatasetError
+from tacdata.outpath import resolve_output
 
-__all__ = ["LOCK_SUFFIX", "dataset_lock", "lock_path", "resolve_output"]
+__all__ = ["LOCK_SUFFIX", "dataset_lock", "lock_path"]
 
 #: Name of the lock file beside a dataset ``name``: ``.name`` + this.
 LOCK_SUFFIX = ".tacdata-lock"
-#: Characters LeRobot's video concatenation (an ffconcat list of quoted paths) cannot carry.
-_UNSAFE = {"'", "\n", "\r", "\t", "\0"}
-
-
-def resolve_output(out: Path, *, cwd_ok: bool = False) -> Path:
-    """The absolute, symlink-free path of an output folder, checked for what breaks writing.
-
-    Raises:
-        DatasetError: The path is the current folder (or holds it), has a character the
-            video writer cannot carry, or its parent is a file, missing rights or read-only.
-    """
-    raw = str(out)
-    bad = sorted({c for c in raw if c in _UNSAFE or ord(c) < 32})
-    if bad:
-        shown = ", ".join(repr(c) for c in bad)
-        raise DatasetError(
-            f"output path {raw!r} contains {shown}, which LeRobot's video writer cannot handle; "
-            "choose another --out",
-            file=raw,
-        )
-    path = Path(os.path.realpath(Path(out).expanduser()))
-    here = Path.cwd().resolve()
-    if not cwd_ok and (path == here or path in here.parents):
-        raise DatasetError(
-            f"output {out} is the current folder or holds it; name a new folder, e.g. --out ./dataset",
-            file=path,
-        )
-    if path.exists() and not path.is_dir():
-        raise DatasetError(f"output {path} exists and is not a folder; choose another --out", file=path)
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise DatasetError(
-                    f"cannot create output {path}: {parent} is a file, not a folder; choose another --out",
-                    file=path,
-                )
-            break
-    if path.exists() and not os.access(path, os.W_OK | os.X_OK):
-        raise DatasetError(f"output {path} is read-only; make it writable or choose another --out", file=path)
-    return path
 
 
 def lock_path(out: Path) -> Path:

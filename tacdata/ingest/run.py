@@ -33,7 +33,8 @@ from tacdata.ingest.result import IngestResult, WrittenEpisode
 from tacdata.ingest.stage import StageJob, stage_job
 from tacdata.ingest.txn import Transaction, sidecar
 from tacdata.ingest.writer import DatasetWriter
-from tacdata.lock import dataset_lock, resolve_output
+from tacdata.lock import dataset_lock
+from tacdata.outpath import output_file, resolve_output
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
 from tacdata.sources.registry import open_episodes
@@ -309,16 +310,7 @@ def _plan(
 def _report_path(error_report: Path | None, out: Path) -> Path:
     """Where the JSON error report goes (default ``<out>.errors.json``); checked before any work."""
     path = Path(error_report) if error_report else out.with_name(out.name + ".errors.json")
-    if path.is_dir():
-        raise DatasetError(
-            f"error report {path} is a folder; name a file, e.g. {path / 'errors.json'}", file=path
-        )
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise DatasetError(f"cannot write the error report {path}: {parent} is a file", file=path)
-            break
-    return path
+    return output_file(path, option="--error-report")
 
 
 def _update_report(

@@ -13,8 +13,9 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from tacdata.errors import TacdataError
+from tacdata.errors import DatasetError, TacdataError
 from tacdata.executor import Executor, LocalExecutor
+from tacdata.outpath import resolve_output
 from tacdata.phases.contrasts import EpisodeContrast, Summary, episode_contrast, summarise
 from tacdata.phases.episode import EpisodeAnalysis, analyse_episode
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, Plan
@@ -132,8 +133,11 @@ def run_phases(
         TacdataError: A source cannot be opened or the schema is invalid.
     """
     options = options or PhaseOptions()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = resolve_output(Path(out_dir), cwd_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DatasetError(f"cannot create the output folder {out} ({exc.strerror})", file=out) from exc
     plan = plan_sources(sources, schema=schema, per_task=per_task, sampling=sampling, dataset_rig=dataset_rig)
     for message in plan.warnings:
         if warn is not None:

@@ -17,6 +17,7 @@ import rerun as rr
 
 from tacdata.errors import SourceError, TacdataError
 from tacdata.modes import HevcMode
+from tacdata.outpath import output_file
 from tacdata.view.blueprint import build_blueprint
 from tacdata.view.episode import EpisodeLog
 from tacdata.view.video import VideoMethod
@@ -85,6 +86,8 @@ def view(
     if sum((save is not None, serve, spawn)) > 1:
         raise TacdataError("choose one of save, serve or spawn")
     source = Path(source)
+    if save is not None:
+        save = output_file(Path(save), option="--save")
     if not source.exists():
         raise SourceError(f"source {source} does not exist; check the path", file=source)
     wanted = list(episodes) if episodes is not None else [0]
