@@ -36,7 +36,7 @@ def check_appendable(out: Path, schema: RigSchema, videos: list[VideoFeature]) -
             layout or the rig schema), naming the field and both values.
     """
     dataset = TacdataDataset.open(out)
-    _same(out, "fps", dataset.fps, schema.fps)
+    _same(out, "fps", dataset.info.get("fps"), schema.fps)
     features = dataset.features
     have = set(features) - BOOKKEEPING_FEATURES - set(APPEND_DEFAULTS)
     want = set(schema.features) | {v.key for v in videos}

@@ -96,8 +96,8 @@ def _schema_file(tmp_path: Path, edit: dict[str, object]) -> Path:
 @pytest.mark.parametrize(
     ("extra", "field"),
     [
-        (["--canvas-crf", "20"], "video_features.observation.images.canvas.crf"),
-        (["--canvas-gop", "30"], "video_features.observation.images.canvas.gop"),
+        (["--canvas-crf", "20"], "features.observation.images.canvas.tacdata.crf"),
+        (["--canvas-gop", "30"], "features.observation.images.canvas.tacdata.gop"),
         (["--tolerance-ms", "5"], "schema.alignment.tolerance_s"),
     ],
 )

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.ingest import ingest
 from tacdata.ingest.txn import sidecar
 from tacdata.lock import lock_path
@@ -21,11 +22,12 @@ from tests.faults.conftest import TINY_DATASET, TINY_DATASET_ARGS, Held, session
 def content(root: Path) -> dict[str, object]:
     """What a dataset and its rerun must share: rows, episodes, totals, statistics."""
     data = pq.read_table(sorted((root / "data").rglob("*.parquet"))).to_pydict()
-    episodes = json.loads((root / "meta" / "tacdata.json").read_text())["episodes"]
+    dataset = TacdataDataset.open(root)
+    provenance = [dataset.provenance(ep) for ep in dataset.episodes]
     info = json.loads((root / "meta" / "info.json").read_text())
     return {
         "rows": data,
-        "episodes": [(e["source_id"], e["source_hash"]) for e in episodes],
+        "episodes": [(p.source_id, p.source_hash) for p in provenance if p is not None],
         "total": (info["total_episodes"], info["total_frames"]),
         "stats": json.loads((root / "meta" / "stats.json").read_text()),
     }
@@ -77,8 +79,11 @@ def test_kill9_at_each_stage_then_resume_is_equal(tiny_raw: Path, tiny_dataset: 
         args = ["ingest", tiny_raw, "--out", out, *TINY_DATASET_ARGS, "--commit-every", 0]
         killed = Held(args, {point: "kill"}, tmp_path / point).finish()
         assert killed.code == -signal.SIGKILL, killed
-        if (out / "meta" / "info.json").exists():
-            info = json.loads((out / "meta" / "info.json").read_text())
-            meta = json.loads((out / "meta" / "tacdata.json").read_text())
-            assert info["total_episodes"] == len(meta["episodes"])  # never a half-visible episode
+        if (out / "meta" / "info.json").exists():  # never a half-visible episode
+            dataset = TacdataDataset.open(out)
+            assert dataset.missing_provenance() == []
+            assert (
+                len(dataset.episodes)
+                == json.loads((out / "meta" / "info.json").read_text())["total_episodes"]
+            )
     _resume_equals(tiny_raw, out, tiny_dataset)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError
 from tacdata.ingest import ingest
 from tacdata.phases import run_phases
@@ -23,8 +24,8 @@ from tests.faults.conftest import TINY_DATASET, TINY_DATASET_ARGS, Held
 
 def _episodes(root: Path) -> tuple[int, int]:
     info = json.loads((root / "meta" / "info.json").read_text())
-    meta = json.loads((root / "meta" / "tacdata.json").read_text())
-    return info["total_episodes"], len(meta["episodes"])
+    dataset = TacdataDataset.open(root)
+    return info["total_episodes"], len(dataset.episodes) - len(dataset.missing_provenance())
 
 
 def test_write_back_and_append_take_turns(dataset_copy: Path, tiny_extra: Path, tmp_path: Path) -> None:
