@@ -91,3 +91,27 @@ def test_nothing_is_flagged_on_a_clean_session(raw_session: Path, tmp_path: Path
     assert result["episodes"] == 5
     assert result["flagged"] == 0, result["flagged_episodes"]
     assert json.loads((tmp_path / "exclude.json").read_text()) == []
+
+
+def test_cli_writes_the_exclusion_list_and_exits_1(
+    faulty_session: Path, faulty_audit: Path, tmp_path: Path
+) -> None:
+    from typer.testing import CliRunner
+
+    from tacdata.cli.main import app
+
+    exclude = tmp_path / "lists" / "bad.json"
+    out = tmp_path / "audit"
+    args = ["audit", str(faulty_session), "--out", str(out), "--exclude-list", str(exclude)]
+    result = CliRunner().invoke(app, [*args, "--no-figures", "--workers", "2", "--lag", "1,5"])
+    assert result.exit_code == 1, result.output  # episodes were flagged
+    assert "10 episodes analysed (0 without a hold, 0 failed)" in result.output
+    expected = json.loads((faulty_audit / "exclude.json").read_text())
+    assert json.loads(exclude.read_text()) == expected and expected
+    assert f"audit: {len(expected)} of 10 episodes flagged" in result.output
+    assert "frozen view left_wrist_left_tactile" in result.output
+    # the same single decode gives both lags and the audit
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["by_lag"]) == ["1", "5"]
+    run = json.loads((out / "run.json").read_text())
+    assert run["audit"]["delay_threshold_frames"] == 3.0 and run["options"]["lags"] == [1, 5]

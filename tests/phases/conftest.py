@@ -29,8 +29,13 @@ def write_episode(
     gop: int = 1000,
     fps: int = 30,
     instruction: str = "press the button",
+    recorded_fps: float | None = None,
 ) -> Path:
-    """Write one Flexiv-layout episode: gripper width (stored in metres) and tactile videos."""
+    """Write one Flexiv-layout episode: gripper width (stored in metres) and tactile videos.
+
+    ``recorded_fps`` spaces the recorded timestamps at another rate than the stated ``fps``
+    (a 15 Hz recording labelled 30 Hz)."""
+    stamp = recorded_fps or fps
     folder.mkdir(parents=True)
     (folder / "metadata.json").write_text(json.dumps({"language_instruction": instruction, "fps": fps}))
     table = folder / "observation.state.joint_position"
@@ -39,7 +44,7 @@ def write_episode(
         w = csv.writer(f)
         w.writerow(["timestamp_ms", *[f"j{i}" for i in range(1, 8)], "gripper"])
         for i, mm in enumerate(width_mm):
-            w.writerow([f"{i * 1000 / fps:.3f}", *["0.0"] * 7, repr(float(mm) / 1000.0)])
+            w.writerow([f"{i * 1000 / stamp:.3f}", *["0.0"] * 7, repr(float(mm) / 1000.0)])
     for name, frames in views.items():
         cam = folder / f"observation.image.{name}"
         cam.mkdir()
@@ -51,7 +56,7 @@ def write_episode(
             w = csv.writer(f)
             w.writerow(["frame_index", "timestamp_ns"])
             for i in range(len(frames)):
-                w.writerow([i, i * 1_000_000_000 // fps])
+                w.writerow([i, int(i * 1_000_000_000 // stamp)])
     return folder
 
 
