@@ -35,3 +35,40 @@ def test_train_errors(train_dataset: Path, tmp_path: Path) -> None:
     assert result.exit_code == 2 and "not a LeRobot dataset" in result.output
     result = runner.invoke(app, ["train", "sample", str(train_dataset), "--index", "100000"])
     assert result.exit_code == 2 and "out of range" in result.output
+
+
+def test_train_prompts_and_foreign_dataset_options(
+    train_dataset: Path, foreign_dataset: Path, tmp_path: Path
+) -> None:
+    import json
+
+    result = runner.invoke(app, ["train", "prompts", str(train_dataset)])
+    assert result.exit_code == 0, result.output
+    rows = [json.loads(line) for line in result.output.splitlines()]
+    assert rows and rows[0]["task_index"] == 0 and rows[0]["task"].startswith("Pick up the plug")
+    result = runner.invoke(app, ["train", "prompts", str(train_dataset), "--text-cache", str(tmp_path)])
+    assert result.exit_code == 1 and "missing in" in result.output
+    # a dataset LeRobot wrote: statistics need no canvas, samples compose one from the cameras
+    result = runner.invoke(app, ["train", "stats", str(foreign_dataset), "--cache-dir", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["train", "stats", str(foreign_dataset), "--state-key", "observation.joints"])
+    assert result.exit_code == 2 and "--state-key/--action-key" in result.output
+    (tmp_path / "ex.json").write_text("[1]")
+    args = [
+        "train",
+        "sample",
+        str(foreign_dataset),
+        "--upstream",
+        "--exclude-list",
+        str(tmp_path / "ex.json"),
+    ]
+    for key in ("cam_high", "cam_wrist"):
+        args += ["--visual-key", f"observation.images.{key}"]
+    for key in ("finger_tactile_left", "finger_tactile_right"):
+        args += ["--tactile-key", f"observation.images.{key}"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "40 samples" in result.output  # episode 1 excluded
+    assert (
+        "image: [(3, 13, 256, 256), (3, 13, 256, 256), (3, 13, 256, 256), (3, 13, 256, 256)]" in result.output
+    )
