@@ -23,7 +23,7 @@ from tacdata.dataset.format import INFO_FILE, V30, convert_command
 from tacdata.dataset.meta import DatasetMeta
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.report import CheckReport
-from tacdata.errors import DatasetError, TacdataError
+from tacdata.errors import DatasetError, DecodeError, TacdataError
 from tacdata.video.segment import VideoSegment
 
 __all__ = ["check_dataset"]
@@ -271,6 +271,8 @@ def _frame_times(path: Path, *, decode: bool) -> tuple[np.ndarray, tuple[int, in
     with av.open(str(path)) as c:
         vs = c.streams.video[0]
         set_threads(vs.codec_context, True)
+        if vs.time_base is None:
+            raise DecodeError("the video stream has no time base", file=path)
         tb = float(vs.time_base)
         size = (vs.codec_context.height, vs.codec_context.width)
         if decode:

@@ -113,7 +113,7 @@ def to_upstream(
     return out
 
 
-class UpstreamDataset(torch.utils.data.Dataset):
+class UpstreamDataset(torch.utils.data.Dataset[dict[str, Any]]):
     """A Stage-1/Stage-2 dataset whose items are upstream dicts (:func:`to_upstream` in the worker).
 
     Args:
@@ -121,7 +121,7 @@ class UpstreamDataset(torch.utils.data.Dataset):
         **options: :func:`to_upstream`'s keyword options (``image_size``, ``tactile_fit``, ``views``).
     """
 
-    def __init__(self, dataset: torch.utils.data.Dataset, **options: Any) -> None:
+    def __init__(self, dataset: torch.utils.data.Dataset[dict[str, Any]], **options: Any) -> None:
         self.dataset = dataset
         self.options = options
 

@@ -59,7 +59,8 @@ class DatasetSource:
         if not path.is_file():
             return {}
         try:
-            return json.loads(path.read_text())
+            meta: dict[str, Any] = json.loads(path.read_text())
+            return meta
         except json.JSONDecodeError as exc:
             raise DatasetError(f"{META_FILE} is not valid JSON ({exc})", file=path) from exc
 
@@ -109,7 +110,8 @@ class DatasetSource:
     def _tacdata_episode(self, index: int) -> dict[str, Any]:
         for ep in self.tacdata_meta.get("episodes", []):
             if ep.get("episode_index") == index:
-                return ep
+                found: dict[str, Any] = ep
+                return found
         return {}
 
     def frames(self, index: int) -> pl.DataFrame:
