@@ -191,3 +191,21 @@ def test_phases_refuse_a_recording_without_tactile_streams_for_them(external: Pa
     message = json.dumps(failed)
     assert "missing topic '/cameras/left_wrist_left_tactile'" in message
     assert "language_instruction" not in message
+
+
+def test_a_rate_clock_spans_the_streams_that_exist(external: Path, tmp_path: Path) -> None:
+    """RealSense depth and colour were logged 0.16 s apart: a rate clock has no common span."""
+    import yaml
+
+    from tacdata.schema.catalogue import shipped_schema
+
+    doc = yaml.safe_load(shipped_schema("realsense_bag"))
+    doc["clock"] = {"rate": 30}
+    schema = tmp_path / "rate.yaml"
+    schema.write_text(yaml.safe_dump(doc))
+    bag = external / "lerobot/tests-artifacts-cameras/test_rs.bag"
+    result = runner.invoke(app, ["ingest", str(bag), "--schema", str(schema), "--out", str(tmp_path / "ds")])
+    _clean(result, "ingest with a rate clock")
+    assert result.exit_code in (1, 2)
+    assert "the streams' time ranges do not overlap" in result.output
+    assert "/device_0/sensor_0/Depth_0/image/data 0.000-0.166 s" in result.output
