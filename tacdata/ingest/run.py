@@ -37,7 +37,7 @@ from tacdata.lock import dataset_lock
 from tacdata.outpath import output_file, resolve_output
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
-from tacdata.sources.registry import open_episodes
+from tacdata.sources.discovery import discover
 
 __all__ = ["IngestResult", "ProgressEvent", "ingest"]
 
@@ -75,7 +75,7 @@ def ingest(
     schema = _effective_schema(schema, opts)
     out = resolve_output(Path(out))
     started = time.monotonic()
-    readers = _discover(sources, schema)
+    readers, discovery_notes, unreadable = _discover(sources, schema, opts)
     videos = plan_video_features(schema, opts)
     report_path = _report_path(error_report, out)
     emit = progress or (lambda e: None)
@@ -89,13 +89,14 @@ def ingest(
         staging = sidecar(out, "staging")
         fingerprint = _fingerprint(schema, videos)
         jobs, skipped, failed = _plan(readers, known, staging, fingerprint)
+        failed = [*unreadable, *failed]
         emit(ProgressEvent.planned(len(jobs) + len(skipped) + len(failed)))
         for sid in skipped:
             emit(ProgressEvent.episode(sid, EpisodeStatus.SKIPPED))
         session = _Session(out, schema, videos, opts, fresh=fresh)
         first_error: TacdataError | None = None
         written: list[WrittenEpisode] = []
-        warnings = _changed_sources(out, jobs) if not fresh else []
+        warnings = [*discovery_notes, *(_changed_sources(out, jobs) if not fresh else [])]
         runner = executor or LocalExecutor(opts.workers, run_ahead=True)
         task = partial(stage_job, schema=schema, options=opts)
         try:
@@ -216,18 +217,30 @@ def _effective_schema(schema: RigSchema, opts: IngestOptions) -> RigSchema:
     return replace(schema, alignment=alignment, document=doc)
 
 
-def _discover(sources: Sequence[Path], schema: RigSchema) -> list[EpisodeReader]:
+def _discover(
+    sources: Sequence[Path], schema: RigSchema, opts: IngestOptions
+) -> tuple[list[EpisodeReader], list[str], list[TacdataError]]:
+    """Readers of every episode, what was skipped (warnings) and recordings that failed to open.
+
+    Without ``keep_going`` a recording that fails to open stops the run here.
+    """
     if isinstance(sources, str | Path):
         sources = [Path(sources)]
     if not sources:
         raise SourceError("no sources given; pass one or more raw session folders or files")
     readers: list[EpisodeReader] = []
+    skipped: list[str] = []
+    failed: list[TacdataError] = []
     for src in sources:
-        found = list(open_episodes(Path(src), schema=schema))
-        if not found:
+        found = discover(Path(src), schema)
+        if found.failed and not opts.keep_going:
+            raise found.failed[0]
+        if not found.readers and not found.failed:
             raise SourceError(f"no episodes found under {src}", file=src)
-        readers += found
-    return readers
+        readers += found.readers
+        skipped += [f"skipped {item}" for item in found.skipped]
+        failed += found.failed
+    return readers, skipped, failed
 
 
 def _check_output(out: Path, opts: IngestOptions) -> bool:

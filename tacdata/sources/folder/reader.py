@@ -22,7 +22,11 @@ from tacdata.timecols import TIME_COLUMNS, find_time_column, to_ns
 from tacdata.video.decode import iter_decoded, probe
 from tacdata.video.scale import ScaleTo
 
-__all__ = ["FolderEpisode", "discover_episodes"]
+__all__ = [
+    "FolderEpisode",
+    "discover_episodes",
+    "is_episode_folder",
+]
 
 IMAGE_PREFIX = "observation.image."
 VIDEO_FILE = "video.mp4"
@@ -46,6 +50,11 @@ def discover_episodes(root: Path) -> list[Path]:
         return [root]
     found = [p for p in root.rglob("*") if p.is_dir() and not p.name.endswith(".partial") and _is_episode(p)]
     return sorted(found)
+
+
+def is_episode_folder(path: Path) -> bool:
+    """Whether ``path`` is an episode folder (it holds ``metadata.json`` or an ``observation.*`` folder)."""
+    return _is_episode(Path(path))
 
 
 def _is_episode(path: Path) -> bool:

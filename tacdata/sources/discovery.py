@@ -1,0 +1,141 @@
+"""Find the episodes under a source path: the schema's layout decides, each recording on its own.
+
+The registry (:mod:`tacdata.sources.registry`) picks a reader for one path by probing it. A
+session folder needs more care than a probe:
+
+- the schema's ``source.layout`` decides the reader of a folder, so a stray ``notes.mcap`` or
+  ``metadata.yaml`` in a folder session does not turn it into an MCAP or bag session (such
+  files are listed as skipped);
+- each real folder is walked once, so a symlink loop (``self -> .``) cannot list an episode
+  twice;
+- tacdata datasets (``--out`` inside the source tree) and tacdata's own hidden staging and
+  transaction folders are skipped;
+- each MCAP file or bag is opened on its own when the whole folder cannot be: a truncated or
+  empty recording is then a failed episode like any other, and the good ones still run.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from tacdata.dataset.format import is_dataset
+from tacdata.errors import SourceError, TacdataError
+from tacdata.sources.base import EpisodeReader
+from tacdata.sources.registry import open_episodes
+
+if TYPE_CHECKING:
+    from tacdata.schema.model import RigSchema
+
+__all__ = ["Discovery", "discover"]
+
+#: Files that look like recordings of another layout (listed as skipped in a folder session).
+_RECORDING_SUFFIXES = (".mcap", ".bag", ".db3")
+#: Marker of tacdata's hidden sidecar folders and files (``.NAME.tacdata-staging``, ...).
+_SIDECAR = ".tacdata-"
+
+
+@dataclass
+class Discovery:
+    """What a source path holds: episodes to read, paths skipped (why), recordings that failed."""
+
+    readers: list[EpisodeReader] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: list[TacdataError] = field(default_factory=list)
+
+
+def discover(path: Path, schema: RigSchema) -> Discovery:
+    """The episodes under ``path`` for a rig ``schema`` (see the module docstring).
+
+    Raises:
+        SourceError: ``path`` does not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise SourceError(f"source {path} does not exist; check the path", file=path)
+    found = Discovery()
+    if path.is_dir() and schema.source.layout.value == "folder":
+        _folder_session(path, found)
+        return found
+    try:
+        found.readers = list(open_episodes(path, schema=schema))
+    except TacdataError as exc:
+        if not path.is_dir():
+            raise
+        _each_recording(path, schema, found, exc)
+    return found
+
+
+def _folder_session(root: Path, found: Discovery) -> None:
+    from tacdata.sources.folder.reader import FolderEpisode, is_episode_folder
+
+    if is_episode_folder(root):
+        found.readers.append(FolderEpisode(root, root=root.parent))
+        return
+    for folder, files in _walk(root, found):
+        if is_episode_folder(folder):
+            found.readers.append(FolderEpisode(folder, root=root))
+            continue
+        for name in files:
+            if name.endswith(_RECORDING_SUFFIXES) or name == "metadata.yaml":
+                found.skipped.append(
+                    f"{(folder / name).relative_to(root)}: not part of an episode folder (the schema's "
+                    "source.layout is folder)"
+                )
+    found.readers.sort(key=lambda r: r.episode_id)
+
+
+def _walk(root: Path, found: Discovery) -> Iterator[tuple[Path, list[str]]]:
+    """Folders under ``root`` (each real folder once), with their files; never inside episodes."""
+    from tacdata.sources.folder.reader import is_episode_folder
+
+    seen: set[tuple[int, int]] = set()
+    stack = [root]
+    while stack:
+        folder = stack.pop()
+        try:
+            st = folder.stat()
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) in seen:
+            if folder != root:
+                found.skipped.append(f"{folder.relative_to(root)}: a link to a folder already walked")
+            continue
+        seen.add((st.st_dev, st.st_ino))
+        try:
+            entries = sorted(os.scandir(folder), key=lambda e: e.name)
+        except OSError:
+            continue
+        files = [e.name for e in entries if not e.is_dir()]
+        yield folder, files
+        if folder != root and is_episode_folder(folder):
+            continue
+        for entry in reversed(entries):
+            if not entry.is_dir():
+                continue
+            child = Path(entry.path)
+            if _SIDECAR in entry.name or entry.name.endswith(".partial"):
+                continue
+            if is_dataset(child):
+                found.skipped.append(f"{child.relative_to(root)}: a LeRobot dataset, not a raw session")
+                continue
+            stack.append(child)
+
+
+def _each_recording(root: Path, schema: RigSchema, found: Discovery, whole: TacdataError) -> None:
+    """Open every recording under ``root`` on its own; the bad ones become failed episodes."""
+    from tacdata.sources.mcap.source import discover_mcap
+    from tacdata.sources.rosbag.source import discover_bags
+
+    recordings = discover_bags(root) if schema.source.layout.value == "rosbag" else discover_mcap(root)
+    if not recordings:
+        raise whole
+    for recording in recordings:
+        episode = recording.relative_to(root).as_posix()
+        try:
+            found.readers += list(open_episodes(recording, schema=schema))
+        except TacdataError as exc:
+            found.failed.append(exc.with_context(episode=episode, file=str(recording)))
