@@ -16,3 +16,8 @@ fi
 $UV pip install --quiet --compile-bytecode --python "$VENV/bin/python" -r requirements.lock
 $UV pip install --quiet --python "$VENV/bin/python" --no-deps -e .
 touch "$VENV/bin/tacdata"
+# LeRobot's default decoder (torchcodec) on the FFmpeg 7 of PyAV's wheel: symlinks under their
+# plain sonames, put on LD_LIBRARY_PATH by the venv's bin/activate (docs/dataset.md). Not fatal:
+# without it tacdata decodes with PyAV.
+"$VENV/bin/tacdata" torchcodec --install >/dev/null \
+    || echo "warning: torchcodec cannot use PyAV's FFmpeg; LeRobot tools need video_backend=pyav" >&2

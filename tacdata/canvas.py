@@ -301,7 +301,17 @@ def crop_tile(canvas: np.ndarray, tile: Tile) -> np.ndarray:
 
 
 def load_layout(dataset_root: Path) -> CanvasLayout:
-    """The canvas layout stored with a tacdata dataset (:meth:`TacdataDataset.require_layout`)."""
-    from tacdata.dataset.reader import TacdataDataset
+    """The canvas layout stored with a tacdata dataset (:meth:`TacdataDataset.require_layout`).
 
+    Raises:
+        DatasetError: No dataset at ``dataset_root``, or one without a canvas layout.
+    """
+    from tacdata.dataset.format import INFO_FILE, is_dataset
+    from tacdata.dataset.reader import TacdataDataset
+    from tacdata.errors import DatasetError
+
+    if not is_dataset(Path(dataset_root)):
+        raise DatasetError(
+            f"not a tacdata dataset: no {INFO_FILE} (make one with `tacdata ingest`)", file=dataset_root
+        )
     return TacdataDataset.open(Path(dataset_root)).require_layout()

@@ -90,6 +90,7 @@ def _register_optional() -> None:
     commands += ("open",)  # `tacdata open FILE.rrd`: the native viewer with its ffmpeg
     commands += ("audit",)  # `tacdata audit`: the Q2 diagnostic plus the tactile data audit
     commands += ("export",)  # `tacdata export DATASET --to lerobot-v2.1`: for upstream TacPAC's scripts
+    commands += ("torchcodec",)  # `tacdata torchcodec`: LeRobot's default decoder on PyAV's FFmpeg
     for name in commands:
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")

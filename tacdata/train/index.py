@@ -9,7 +9,6 @@ episode table comes from ``LeRobotDatasetMetadata``, the rows from ``LeRobotData
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -18,29 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from tacdata.canvas import META_FILE, CanvasLayout, load_layout
+from tacdata.canvas import CanvasLayout
+from tacdata.dataset.features import VideoFeature
+from tacdata.dataset.format import DEFAULT_CANVAS_KEY, INFO_FILE, PHASE_FEATURE, is_dataset
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError, TacdataError
-from tacdata.video.segment import video_segment
 
 __all__ = ["VIEW_PREFIX", "DatasetIndex", "EpisodeInfo", "VideoFeature"]
 
-DEFAULT_CANVAS_KEY = "observation.images.canvas"
 #: LeRobot's prefix of camera features; upstream names views after these features.
 VIEW_PREFIX = "observation.images."
-#: Per-frame phase code written back by ``tacdata phases --write-back`` (``Phase`` values).
-PHASE_FEATURE = "phases.label"
-
-
-@dataclass(frozen=True)
-class VideoFeature:
-    """A video feature of the dataset and what it shows (from ``meta/tacdata.json``)."""
-
-    key: str
-    kind: str  # canvas | visual | tactile
-    source: str | None
-    height: int
-    width: int
-
 
 @dataclass(frozen=True)
 class EpisodeInfo:
@@ -112,14 +98,15 @@ class DatasetIndex:
         """
         root = Path(root)
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
-        if not (root / "meta" / "info.json").is_file():
+        if not is_dataset(root):
             raise DatasetError(
-                "no meta/info.json: not a LeRobot dataset (make one with `tacdata ingest`)", file=root
+                f"no {INFO_FILE}: not a LeRobot dataset (make one with `tacdata ingest`)", file=root
             )
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
+        owner = TacdataDataset.open(root)
         try:
-            ds = LeRobotDataset(repo_id or f"local/{root.name}", root=root, video_backend="pyav")
+            from tacdata.dataset import lerobot
+
+            ds = lerobot.load_dataset(root, repo_id=repo_id, video_backend="pyav")
         except TacdataError:
             raise
         except Exception as exc:  # LeRobot raises many unrelated types on a broken dataset
@@ -132,7 +119,7 @@ class DatasetIndex:
                 raise DatasetError(
                     f"feature {key!r} not in the dataset (features: {', '.join(sorted(features))}); "
                     "pass state_key=/action_key= (`--state-key/--action-key` on the command line)",
-                    file=root / "meta" / "info.json",
+                    file=root / INFO_FILE,
                 )
         table = ds.hf_dataset.data
         rows = _column(table, "index").astype(np.int64)
@@ -152,17 +139,17 @@ class DatasetIndex:
             int(i): str(name)
             for name, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)
         }
-        layout, tac_canvas_key, videos = _tacdata_meta(root, features)
-        key = canvas_key or tac_canvas_key or DEFAULT_CANVAS_KEY
+        layout, videos = owner.layout, owner.videos
+        key = canvas_key or owner.canvas_key or DEFAULT_CANVAS_KEY
         if key not in videos and not require_canvas:
             key = ""
         elif key not in videos:
             raise DatasetError(
                 f"video feature {key!r} not in the dataset (video features: "
                 f"{', '.join(sorted(videos)) or 'none'})",
-                file=root / "meta" / "info.json",
+                file=root / INFO_FILE,
             )
-        infos = _episodes(ds, root, videos)
+        infos = _episodes(owner)
         return cls(
             root=root,
             fps=float(ds.meta.fps),
@@ -193,7 +180,7 @@ class DatasetIndex:
         tac = [v for v in self.videos.values() if v.kind == "tactile"]
         if self.layout is not None:
             order = {t.source: i for i, t in enumerate(self.layout.tiles)}
-            tac.sort(key=lambda v: order.get(v.source, len(order)) if v.source is not None else len(order))
+            tac.sort(key=lambda v: order.get(v.source, len(order)))
         return tac
 
     def content_hash(self) -> str:
@@ -222,40 +209,12 @@ def _column(table: Any, key: str) -> np.ndarray:
     return values
 
 
-def _tacdata_meta(
-    root: Path, features: Mapping[str, Mapping[str, Any]]
-) -> tuple[CanvasLayout | None, str | None, dict[str, VideoFeature]]:
-    path = root / META_FILE
-    meta: dict[str, Any] = {}
-    layout = None
-    if path.is_file():
-        try:
-            meta = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{META_FILE} is not valid JSON ({exc})", file=path) from exc
-        layout = load_layout(root)
-    declared = meta.get("video_features") or {}
-    videos: dict[str, VideoFeature] = {}
-    for key, feat in features.items():
-        if feat.get("dtype") != "video":
-            continue
-        info = declared.get(key) or {}
-        kind = info.get("kind") or ("canvas" if key == meta.get("canvas_key") else None)
-        if kind is None:
-            kind = "tactile" if "tactile" in key else "visual"
-        shape = list(feat.get("shape") or (0, 0, 3))
-        videos[key] = VideoFeature(key, str(kind), info.get("source"), int(shape[0]), int(shape[1]))
-    return layout, meta.get("canvas_key"), videos
-
-
-def _episodes(ds: Any, root: Path, videos: Mapping[str, VideoFeature]) -> dict[int, EpisodeInfo]:
+def _episodes(owner: TacdataDataset) -> dict[int, EpisodeInfo]:
     infos: dict[int, EpisodeInfo] = {}
-    for row in ds.meta.episodes:
-        ep = int(row["episode_index"])
-        start, end = int(row["dataset_from_index"]), int(row["dataset_to_index"])
+    for ep in owner.episodes:
         files: dict[str, tuple[Path, float]] = {}
-        for key in videos:
-            where = video_segment(root, ds.meta.info, row, key)
+        for key in owner.videos:
+            where = owner.segment(ep, key)
             files[key] = (where.path, where.start_s)
-        infos[ep] = EpisodeInfo(ep, start, end - start, files)
+        infos[ep.index] = EpisodeInfo(ep.index, ep.start, ep.length, files)
     return infos

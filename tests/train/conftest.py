@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -30,9 +31,15 @@ def train_dataset(plug_session: Path, tmp_path_factory: pytest.TempPathFactory) 
 
 @pytest.fixture(scope="session")
 def plain_dataset(train_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The same dataset without ``meta/tacdata.json`` (what any LeRobot writer produces)."""
+    """The same dataset without tacdata's metadata (what any LeRobot writer produces)."""
+    from tacdata.dataset.format import FEATURE_ENTRY, INFO_FILE
+
     out = tmp_path_factory.mktemp("plain") / "dataset"
     shutil.copytree(train_dataset, out, ignore=shutil.ignore_patterns("tacdata.json", "tacdata_train"))
+    info = json.loads((out / INFO_FILE).read_text())
+    for feature in info["features"].values():
+        feature.pop(FEATURE_ENTRY, None)
+    (out / INFO_FILE).write_text(json.dumps(info, indent=4))
     return out
 
 
