@@ -306,12 +306,6 @@ def load_layout(dataset_root: Path) -> CanvasLayout:
     Raises:
         DatasetError: No dataset at ``dataset_root``, or one without a canvas layout.
     """
-    from tacdata.dataset.format import INFO_FILE, is_dataset
     from tacdata.dataset.reader import TacdataDataset
-    from tacdata.errors import DatasetError
 
-    if not is_dataset(Path(dataset_root)):
-        raise DatasetError(
-            f"not a tacdata dataset: no {INFO_FILE} (make one with `tacdata ingest`)", file=dataset_root
-        )
     return TacdataDataset.open(Path(dataset_root)).require_layout()
