@@ -52,7 +52,13 @@ def log_raw_episode(
     streams = reader.streams()
     tables = {s.name: reader.read_table(s.name) for s in streams if s.kind is StreamKind.TABLE}
     clock = schema.streams[schema.clock.stream].key if schema.clock.stream in schema.streams else None
-    control_ns, fps = _control_clock(tables, clock, meta, reader.episode_id)
+    timed = dict(tables)
+    if clock is not None and schema.clock_kind not in (None, StreamKind.TABLE):
+        # a camera-only rig's clock is its clock camera's frames, as in ingest
+        frames_ns = reader.frame_times_ns(clock)
+        if frames_ns is not None and len(frames_ns):
+            timed[clock] = Table(name=clock, path=Path(reader.root), columns={}, time_ns=frames_ns)
+    control_ns, fps = _control_clock(timed, clock, meta, reader.episode_id)
     t0 = int(control_ns[0]) if control_ns is not None else 0
     frames = len(control_ns) if control_ns is not None else 0
     log = EpisodeLog(episode=reader.episode_id, frames=frames, fps=fps, instruction=_instruction(meta))

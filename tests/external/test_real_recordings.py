@@ -140,9 +140,13 @@ def test_shipped_schema_ingests_checks_and_views(
     assert table.num_rows == length
     # the raw view places every stream by the schema's time sources, as ingest does
     raw = tmp_path / "raw.rrd"
-    view(external / rel, [0], save=raw, schema=load_schema(name), phases=False)
+    (raw_log,) = view(external / rel, [0], save=raw, schema=load_schema(name), phases=False)
     times = _timestamps(raw, "/**")
-    assert times.min() > -0.2 and times.max() < 10.0  # not header stamps 1.2 s early, not 55 years
+    # relative to the control clock's start: not header stamps 1.2 s early, not 55 years (RealSense
+    # depth was logged 0.32 s before its first colour frame)
+    assert times.min() > -0.5 and times.max() < 10.0
+    if name == "realsense_bag":  # the control ticks are the colour frames, as in the dataset
+        assert raw_log.frames == length
     if name == "rerun_rosbag2":  # images timed by log time: inside the joint states' span
         images = _timestamps(raw, "/visual/**")
         assert len(images) and images.min() > -0.1  # header stamps would put them at -1.2 s
