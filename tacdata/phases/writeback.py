@@ -10,7 +10,6 @@ dataset stays appendable: appended episodes get these columns at
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,12 +17,20 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from tacdata.dataset.format import (
+    C_T_FEATURE,
+    FEATURE_ENTRY,
+    FORMAT_VERSION,
+    KEPT_FEATURE,
+    PHASE_FEATURE,
+    PHASE_FEATURES,
+)
 from tacdata.errors import DatasetError
 from tacdata.faults import fault_point
 from tacdata.ingest.txn import Transaction, sidecar
 from tacdata.lock import dataset_lock
 from tacdata.phases.contrasts import EpisodeContrast
-from tacdata.phases.dataset import TACDATA_FILE, DatasetEpisode
+from tacdata.phases.dataset import DatasetEpisode
 from tacdata.phases.jobs import Plan
 from tacdata.phases.options import PhaseOptions
 from tacdata.phases.segment import Phase
@@ -31,13 +38,7 @@ from tacdata.phases.tables import read_episode_frames
 
 __all__ = ["C_T_FEATURE", "KEPT_FEATURE", "PHASE_FEATURE", "write_back_datasets"]
 
-#: Per-frame tactile activity (0 where undefined: ``t < lag`` or episode not analysed).
-C_T_FEATURE = "phases.c_t"
-#: Whether the frame enters the Q2 contrasts (``t >= lag``, no keyframe artifact).
-KEPT_FEATURE = "phases.kept"
-#: :class:`~tacdata.phases.Phase` code of the frame (-1: none / not analysed).
-PHASE_FEATURE = "phases.label"
-FEATURES = (C_T_FEATURE, KEPT_FEATURE, PHASE_FEATURE)
+FEATURES = PHASE_FEATURES
 
 
 def write_back_datasets(
@@ -66,7 +67,7 @@ def write_back(root: Path, frames_path: Path, episodes: dict[int, int], *, optio
         root: Dataset root.
         frames_path: ``frames.parquet`` of the run.
         episodes: Dataset episode index to the run's ``episode_index`` in ``frames.parquet``.
-        options: Options of the run (recorded in ``meta/tacdata.json``).
+        options: Options of the run (recorded in the phase feature's ``info.json`` entry).
     """
     with dataset_lock(root) as locked:
         fault_point("writeback.locked")
@@ -81,6 +82,7 @@ def _write_back_locked(
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     c_t, kept, label = _per_row_values(root, frames_path, episodes)
+    entries = _entries(options)
     dataset = LeRobotDataset(repo_id=_repo_id(root), root=root, video_backend="pyav")
     present = [f for f in FEATURES if f in dataset.meta.features]
     txn = Transaction(root)
@@ -95,15 +97,15 @@ def _write_back_locked(
         modify_features(
             dataset,
             add_features={
-                C_T_FEATURE: (c_t, {"dtype": "float32", "shape": (1,), "names": None}),
-                KEPT_FEATURE: (kept, {"dtype": "bool", "shape": (1,), "names": None}),
-                PHASE_FEATURE: (label, {"dtype": "int64", "shape": (1,), "names": None}),
+                C_T_FEATURE: (c_t, _feature("float32", entries[C_T_FEATURE])),
+                KEPT_FEATURE: (kept, _feature("bool", entries[KEPT_FEATURE])),
+                PHASE_FEATURE: (label, _feature("int64", entries[PHASE_FEATURE])),
             },
             output_dir=txn.work,
             repo_id=dataset.repo_id,
         )
         _add_stats(txn.work, {C_T_FEATURE: c_t, KEPT_FEATURE: kept, PHASE_FEATURE: label})
-        _carry_extra_meta(root, txn.work, options)
+        _carry_extra_meta(root, txn.work)
     except (ValueError, KeyError, OSError) as exc:
         txn.abort()
         raise DatasetError(f"write-back failed ({exc}); the dataset is unchanged", file=root) from exc
@@ -148,20 +150,26 @@ def _add_stats(root: Path, values: dict[str, np.ndarray]) -> None:
     write_stats(stats, root)
 
 
-def _carry_extra_meta(root: Path, tmp: Path, options: PhaseOptions) -> None:
-    """Copy tacdata's own metadata into the new copy and record what the new features mean."""
-    extra = root / TACDATA_FILE
-    data = json.loads(extra.read_text(encoding="utf-8")) if extra.is_file() else {}
-    data["phases"] = {
-        "features": {
-            C_T_FEATURE: "tactile activity c_t (8-bit units), 0 where undefined (t < lag, not analysed)",
-            KEPT_FEATURE: "frame enters the Q2 contrasts (t >= lag, no keyframe artifact)",
-            PHASE_FEATURE: "phase code",
-        },
-        "labels": {str(int(p)): p.label for p in Phase},
-        "options": options.as_dict(),
+def _entries(options: PhaseOptions) -> dict[str, dict[str, object]]:
+    """What each written-back feature means, kept in its own ``info.json`` entry (LeRobot's tools copy it)."""
+    meaning = {
+        C_T_FEATURE: "tactile activity c_t (8-bit units), 0 where undefined (t < lag, not analysed)",
+        KEPT_FEATURE: "frame enters the Q2 contrasts (t >= lag, no keyframe artifact)",
+        PHASE_FEATURE: "phase code",
     }
-    (tmp / TACDATA_FILE).write_text(json.dumps(data, indent=2), encoding="utf-8")
+    entries: dict[str, dict[str, object]] = {
+        key: {"format": FORMAT_VERSION, "meaning": text} for key, text in meaning.items()
+    }
+    entries[PHASE_FEATURE] |= {"labels": {str(int(p)): p.label for p in Phase}, "options": options.as_dict()}
+    return entries
+
+
+def _feature(dtype: str, entry: dict[str, object]) -> dict[str, object]:
+    return {"dtype": dtype, "shape": (1,), "names": None, FEATURE_ENTRY: entry}
+
+
+def _carry_extra_meta(root: Path, tmp: Path) -> None:
+    """Copy the files of ``meta/`` LeRobot's tool did not write (the tacdata.json mirror) into the copy."""
     for item in (root / "meta").iterdir():
         target = tmp / "meta" / item.name
         if not target.exists():
@@ -169,9 +177,4 @@ def _carry_extra_meta(root: Path, tmp: Path, options: PhaseOptions) -> None:
 
 
 def _repo_id(root: Path) -> str:
-    extra = root / TACDATA_FILE
-    if extra.is_file():
-        repo = json.loads(extra.read_text(encoding="utf-8")).get("repo_id")
-        if isinstance(repo, str):
-            return repo
     return f"local/{root.name}"

@@ -10,6 +10,7 @@ import numpy as np
 import polars as pl
 import pytest
 
+from tacdata.dataset import TacdataDataset
 from tacdata.errors import DatasetError
 from tacdata.phases import PhaseOptions, run_phases
 from tacdata.phases.dataset import DatasetEpisode
@@ -134,8 +135,10 @@ def test_write_back_adds_per_frame_features(copy_dataset: Path, tmp_path: Path) 
     assert np.asarray(data[KEPT_FEATURE]).tolist() == frames["kept"].to_list()
     codes = {"none": -1, "approach": 0, "transition": 1, "sustained": 2, "post_contact": 3, "between": 4}
     assert np.asarray(data[PHASE_FEATURE]).tolist() == [codes[p] for p in frames["phase"]]
-    meta = json.loads((ds_root / "meta" / "tacdata.json").read_text())
-    assert meta["phases"]["labels"]["1"] == "transition" and "video_features" in meta
+    info = json.loads((ds_root / "meta" / "info.json").read_text())
+    entry = info["features"][PHASE_FEATURE]["tacdata"]  # kept by LeRobot's tools, like every entry
+    assert entry["labels"]["1"] == "transition" and entry["options"]
+    assert TacdataDataset.open(ds_root).require_layout() is not None
     assert not ds_root.with_name("plug.phases-tmp").exists()
 
 
