@@ -52,7 +52,7 @@ def view(
         HevcMode,
         typer.Option(
             help="HEVC videos: keep (the native viewer plays them), av1 (re-encode for web viewers; "
-            "most browsers cannot decode HEVC) or auto (av1 with --serve, else keep). (auto)"
+            "most browsers cannot decode HEVC) or auto (av1 with --serve, else keep)."
         ),
     ] = HevcMode.AUTO,
     plot_window: Annotated[
@@ -68,7 +68,7 @@ def view(
     """Show episodes in rerun: cameras, tactile sensors, gripper, joints, c_t and phases on one screen.
 
     Without --save or --serve a native viewer is spawned. Examples:
-    tacdata view raw --episode 0 --episode 3;  tacdata view dataset --save ep0.rrd
+    tacdata view raw --episode 0 --episode 3;  tacdata view dataset --save ep0.rrd && tacdata open ep0.rrd
     """
     from tacdata.view import view as run_view
 
