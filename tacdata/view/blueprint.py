@@ -101,6 +101,10 @@ def plot_views(
     groups = log.plot_groups()
     shares = {g: _TRACE_SHARES[g] for g in groups if g in TRACE_GROUPS}
     for group in groups:
+        if group == "phase":  # too many rows for a legend beside the strip: the title names them
+            title = f"phase (rows top to bottom: {', '.join(_strip_labels(log))})"
+            trace.append(_plot_view(log, f"{PLOTS}/phase", title, ranges, 0.0, legend=False))
+            continue
         if group in TRACE_GROUPS:
             height = _TRACE_PX * shares[group] / sum(shares.values())
             trace.append(_plot_view(log, f"{PLOTS}/{group}", _TITLES[group], ranges, height))
@@ -112,25 +116,39 @@ def plot_views(
     return trace, side
 
 
+def _strip_labels(log: EpisodeLog) -> list[str]:
+    """The phase labels logged, in the strip's order (its rows, top to bottom)."""
+    from tacdata.view.phases import PHASE_ORDER, PHASE_STRIP
+
+    logged = {s.removeprefix(PHASE_STRIP + "/") for s in log.extents if s.startswith(PHASE_STRIP + "/")}
+    return [label for label in PHASE_ORDER if label in logged]
+
+
 def _group(view: rrb.TimeSeriesView) -> str:
     return str(view.origin).strip("/").split("/")[1]
 
 
 def _plot_view(
-    log: EpisodeLog, origin: str, name: str, ranges: list[rrb.VisibleTimeRange], height_px: float
+    log: EpisodeLog,
+    origin: str,
+    name: str,
+    ranges: list[rrb.VisibleTimeRange],
+    height_px: float,
+    *,
+    legend: bool = True,
 ) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(
         origin=origin,
         name=name,
         axis_x=rrb.archetypes.TimeAxis(link="Independent"),
-        axis_y=_value_axis(log, origin, height_px),
-        plot_legend=rrb.PlotLegend(corner="RightTop", visible=True),
+        axis_y=_value_axis(log, origin, height_px if legend else None),
+        plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend),
         time_ranges=ranges,
     )
 
 
-def _value_axis(log: EpisodeLog, origin: str, height_px: float) -> rrb.ScalarAxis | None:
-    """A y range with a free band at the top for the legend, so it covers no data."""
+def _value_axis(log: EpisodeLog, origin: str, height_px: float | None) -> rrb.ScalarAxis | None:
+    """A y range with a free band at the top for the legend (``height_px``), so it covers no data."""
     inside = [e for path, e in log.extents.items() if path == origin or path.startswith(origin + "/")]
     finite = [e for e in inside if math.isfinite(e.lo) and math.isfinite(e.hi)]
     if not finite:
@@ -140,7 +158,7 @@ def _value_axis(log: EpisodeLog, origin: str, height_px: float) -> rrb.ScalarAxi
     rows = sum(e.names for e in inside)
     span = hi - lo if hi > lo else max(1.0, abs(hi))
     lo, hi = lo - 0.06 * span, hi + 0.06 * span
-    band = min(0.6, (rows * _LEGEND_ROW_PX + _LEGEND_PAD_PX) / height_px)
+    band = 0.0 if height_px is None else min(0.6, (rows * _LEGEND_ROW_PX + _LEGEND_PAD_PX) / height_px)
     hi += (hi - lo) * band / (1.0 - band)
     return rrb.ScalarAxis(range=(lo, hi))
 

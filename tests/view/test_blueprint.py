@@ -22,7 +22,12 @@ def test_every_plot_states_the_episode_and_leaves_its_legend_a_band(raw_rrd: Log
     assert log.clock is not None
     trace, side = plot_views(log)
     assert [str(v.origin) for v in trace] == ["plots/gripper", "plots/tactile", "plots/phase"]
-    assert {str(v.origin) for v in side} >= {"plots/joints/observation.state", "plots/eef/actions.eef_pose"}
+    assert trace[2].name == "phase (rows top to bottom: approach, transition, sustained, post_contact)"
+    assert [str(v.origin) for v in side] == [
+        "plots/joints/observation.state",
+        "plots/eef/observation.state.eef_pose",
+        "plots/eef/actions.eef_pose",
+    ]
     episode = {
         "timestamp": (int(log.clock.time_ns[0]), int(log.clock.time_ns[-1])),
         "frame_index": (0, log.frames - 1),
@@ -36,7 +41,10 @@ def test_every_plot_states_the_episode_and_leaves_its_legend_a_band(raw_rrd: Log
         data_lo = min(e.lo for e in inside if np.isfinite(e.lo))
         data_hi = max(e.hi for e in inside if np.isfinite(e.hi))
         assert lo < data_lo and data_hi < hi, origin
-        assert (hi - data_hi) / (hi - lo) > 0.1, f"{origin}: no free band for its legend"
+        legend = view.properties["PlotLegend"].visible.as_arrow_array().to_pylist() == [True]
+        assert legend == (origin != "plots/phase"), origin
+        if legend:
+            assert (hi - data_hi) / (hi - lo) > 0.1, f"{origin}: no free band for its legend"
 
 
 def test_plot_window_follows_the_cursor(raw_rrd: Logged) -> None:
