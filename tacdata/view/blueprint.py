@@ -157,7 +157,8 @@ def _value_axis(log: EpisodeLog, origin: str, height_px: float | None) -> rrb.Sc
     hi = max(e.hi for e in finite)
     rows = sum(e.names for e in inside)
     span = hi - lo if hi > lo else max(1.0, abs(hi))
-    lo, hi = lo - 0.06 * span, hi + 0.06 * span
+    margin = 0.06 if height_px is not None else 0.12  # a strip's square markers need more room
+    lo, hi = lo - margin * span, hi + margin * span
     band = 0.0 if height_px is None else min(0.6, (rows * _LEGEND_ROW_PX + _LEGEND_PAD_PX) / height_px)
     hi += (hi - lo) * band / (1.0 - band)
     return rrb.ScalarAxis(range=(lo, hi))
