@@ -120,7 +120,8 @@ def _strip_labels(log: EpisodeLog) -> list[str]:
     """The phase labels logged, in the strip's order (its rows, top to bottom)."""
     from tacdata.view.phases import PHASE_ORDER, PHASE_STRIP
 
-    logged = {s.removeprefix(PHASE_STRIP + "/") for s in log.extents if s.startswith(PHASE_STRIP + "/")}
+    paths = [*log.extents, *log.series]
+    logged = {p.removeprefix(PHASE_STRIP + "/") for p in paths if p.startswith(PHASE_STRIP + "/")}
     return [label for label in PHASE_ORDER if label in logged]
 
 

@@ -62,7 +62,7 @@ def test_blueprint_crops_canvas_tiles_when_a_dataset_has_no_view_videos() -> Non
     rrb_views = _views(blueprint.root_container)
     names = [v.name for v in rrb_views]
     assert {"a", "b", "l", "r", "canvas"} <= set(names)
-    assert "phase" in names
+    assert "phase (rows top to bottom: approach)" in names
 
 
 def _views(node: object) -> list:
