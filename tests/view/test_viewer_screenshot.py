@@ -226,8 +226,8 @@ def _best_match(
     return best
 
 
-def _phase_rows(image: np.ndarray) -> dict[str, tuple[int, int, int]]:
-    """``{label: (row, first x, last x)}`` of each phase's longest run of strip markers."""
+def _phase_rows(image: np.ndarray) -> dict[str, list[tuple[int, int]]]:
+    """``{label: [(first x, last x), ...]}``: each phase's runs of strip markers, left to right."""
     below = image[TOP:, : int(WIDTH * 0.62)].astype(np.int16)
     found = {}
     for label, color in PHASE_COLORS.items():
@@ -238,23 +238,24 @@ def _phase_rows(image: np.ndarray) -> dict[str, tuple[int, int, int]]:
             continue
         xs = np.flatnonzero(ndimage.binary_closing(mask[row], structure=np.ones(5)))
         runs = np.split(xs, np.flatnonzero(np.diff(xs) > 1) + 1)
-        longest = max(runs, key=len)
-        found[label] = (TOP + row, int(longest[0]), int(longest[-1]))
+        found[label] = [(int(r[0]), int(r[-1])) for r in runs if len(r) >= 4]
     return found
 
 
 def _assert_phase_strip_spans_the_episode(shot: Shot, rrd: Path, frames: int) -> None:
-    """Each phase's marker run sits where its frames are on an axis spanning the whole episode."""
+    """Each phase's marker runs sit where its frames are on an axis spanning the whole episode."""
     drawn = _phase_rows(shot.image)
     logged = {c.entity_path for c in rr.dataframe.load_recording(rrd).schema().component_columns()}
     points = []
-    for label, (_, x0, x1) in drawn.items():
+    for label, pixel_runs in drawn.items():
         if f"/plots/phase/{label}" not in logged:
             continue  # a colour that is not a logged phase (gray "none" looks like grid lines)
         index, _ = read_column(rrd, f"plots/phase/{label}", "Scalars:scalars")
-        runs = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1)
-        longest = max(runs, key=len)
-        points += [(float(longest[0]), float(x0)), (float(longest[-1]), float(x1))]
+        frame_runs = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1)
+        if len(frame_runs) != len(pixel_runs):
+            continue  # runs a few frames apart merge on screen: no one-to-one pairing
+        for run, (x0, x1) in zip(frame_runs, pixel_runs, strict=True):
+            points += [(float(run[0]), float(x0)), (float(run[-1]), float(x1))]
     assert len(points) >= 4, f"phase strip not found (colours of {sorted(drawn)}); see {shot.path}"
     f, x = np.asarray(points).T
     slope, offset = np.polyfit(f, x, 1)
