@@ -153,11 +153,12 @@ def test_shipped_schema_ingests_checks_and_views(
 
 
 def test_real_tactile_frames_go_through_phases(tactile_bag: tuple[Path, Path], tmp_path: Path) -> None:
-    from tacdata.phases import PhaseOptions, run_phases
+    from tacdata.phases import run_phases
 
     bag, schema = tactile_bag
-    # Raw images carry no codec keyframes to remove; the removal rule is issue #13's to state.
-    summary = run_phases([bag], tmp_path / "q2", schema=schema, options=PhaseOptions(drop_keyframes=False))
+    # raw images are intra-only: no codec keyframe artifacts to remove, so no frame is dropped
+    summary = run_phases([bag], tmp_path / "q2", schema=schema)
+    assert not summary.keyframe_dropped_fraction
     assert summary.episodes == 1 and summary.episodes_without_hold == 0
     transition = summary.phases["transition"].ratio_mean
     sustained = summary.phases["sustained"].ratio_mean
