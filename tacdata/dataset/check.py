@@ -11,6 +11,7 @@ last frame.
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from collections.abc import Mapping
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from tacdata.dataset.features import VideoKind
-from tacdata.dataset.format import INFO_FILE, V30, convert_command
+from tacdata.dataset.format import EPISODES_DIR, INFO_FILE, STATS_FILE, TASKS_FILE, V30, convert_command
 from tacdata.dataset.meta import DatasetMeta
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.report import CheckReport
@@ -43,6 +44,8 @@ def check_dataset(
         load: Also open it with ``LeRobotDataset`` and decode episode boundaries.
     """
     report = CheckReport(root=Path(root))
+    if not _check_meta_files(Path(root), report):
+        return report
     try:
         dataset = TacdataDataset.open(Path(root), any_version=True)
     except TacdataError as exc:
@@ -78,6 +81,50 @@ def check_dataset(
     if load:
         _check_load(meta, report, repo_id)
     return report
+
+
+def _check_meta_files(root: Path, report: CheckReport) -> bool:
+    """Every metadata file of a v3.0 dataset present and readable, before anything loads them.
+
+    LeRobot reports a missing ``tasks.parquet`` as a failed Hub download, and a corrupt one as
+    an Arrow error; both are named here with the file instead.
+    """
+    import pyarrow.parquet as pq
+
+    info = root / INFO_FILE
+    if not info.is_file():
+        return True  # the owner says what this folder is instead
+    try:
+        version = json.loads(info.read_text(encoding="utf-8")).get("codebase_version")
+    except (OSError, ValueError, AttributeError) as exc:
+        report.error("meta", f"{INFO_FILE} is not a JSON object ({exc})", file=INFO_FILE)
+        return False
+    if version != V30:
+        return True  # older layouts have other files; the version step explains
+    ok = True
+    episodes = sorted((root / EPISODES_DIR).glob("*/*.parquet"))
+    if not episodes:
+        report.error("meta", f"no episode metadata under {EPISODES_DIR}", file=EPISODES_DIR)
+        ok = False
+    for path in [root / TASKS_FILE, *episodes]:
+        rel = path.relative_to(root).as_posix()
+        if not path.is_file():
+            report.error("meta", f"{rel} is missing (the dataset cannot load without it)", file=rel)
+            ok = False
+            continue
+        try:
+            pq.read_metadata(path)
+        except Exception as exc:  # Arrow raises several types on a corrupt file
+            report.error("meta", f"{rel} is not a readable parquet file ({_short(exc)})", file=rel)
+            ok = False
+    stats = root / STATS_FILE
+    if stats.is_file():
+        try:
+            json.loads(stats.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            report.error("meta", f"{STATS_FILE} is not valid JSON ({exc})", file=STATS_FILE)
+            ok = False
+    return ok
 
 
 def _check_counts(meta: DatasetMeta, report: CheckReport) -> None:

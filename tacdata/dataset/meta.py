@@ -83,7 +83,10 @@ def read_meta(root: Path) -> DatasetMeta:
                 raise DatasetError(f"episode metadata is unreadable ({exc})", file=path) from exc
         tasks_path = root / "meta" / "tasks.parquet"
         if tasks_path.is_file():
-            table = pq.read_table(tasks_path).to_pandas()
+            try:
+                table = pq.read_table(tasks_path).to_pandas()
+            except Exception as exc:  # pyarrow raises ArrowInvalid, OSError, ...
+                raise DatasetError(f"the task list is unreadable ({exc})", file=tasks_path) from exc
             tasks = [str(t) for t in table.index] if "task" not in table else [str(t) for t in table["task"]]
     else:
         episodes = _jsonl(root / "meta" / "episodes.jsonl")
