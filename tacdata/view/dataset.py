@@ -1,9 +1,10 @@
 """Log one episode of a LeRobot v3.0 dataset (as written by ``tacdata ingest``) to rerun.
 
-Reads the dataset's files directly (``meta/info.json``, ``meta/episodes``, the episode's
-rows of ``data/``, its segment of each shared video file): no decoded frames, no LeRobot
-dataset object. Works on any v3.0 dataset; ``meta/tacdata.json`` adds the canvas layout,
-what each video feature shows and the episode's provenance and alignment report.
+Reads the dataset through its owner (:class:`~tacdata.dataset.TacdataDataset`: metadata,
+layout, what each video feature shows, provenance) and the episode's rows of ``data/`` and its
+segment of each shared video file: no decoded frames, no LeRobot dataset object. Works on any
+v3.0 dataset; tacdata's own facts add the canvas layout, what each video feature shows and the
+episode's provenance and alignment report.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ import numpy as np
 import polars as pl
 import rerun as rr
 
-from tacdata.canvas import META_FILE, CanvasLayout
+from tacdata.canvas import CanvasLayout
+from tacdata.dataset.features import VideoKind
+from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError, TacdataError
-from tacdata.schema import RigSchema, schema_from_dict
+from tacdata.schema import RigSchema
 from tacdata.video.segment import video_segment
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
@@ -42,39 +45,20 @@ class DatasetSource:
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
-        path = self.root / "meta" / "info.json"
-        try:
-            self.info: dict[str, Any] = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise DatasetError(
-                f"cannot read meta/info.json ({exc}); is this a LeRobot dataset?", file=path
-            ) from exc
+        self.dataset = TacdataDataset.open(self.root)  # v2.x: LeRobot's conversion command
+        self.info: dict[str, Any] = self.dataset.info
         self.fps = float(self.info.get("fps") or 30)
         self.features: dict[str, dict[str, Any]] = self.info.get("features", {})
 
-    @cached_property
-    def tacdata_meta(self) -> dict[str, Any]:
-        """``meta/tacdata.json`` (empty for datasets not written by tacdata)."""
-        path = self.root / META_FILE
-        if not path.is_file():
-            return {}
-        try:
-            meta: dict[str, Any] = json.loads(path.read_text())
-            return meta
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{META_FILE} is not valid JSON ({exc})", file=path) from exc
-
-    @cached_property
+    @property
     def layout(self) -> CanvasLayout | None:
         """The canvas layout, when the dataset has one."""
-        canvas = self.tacdata_meta.get("canvas")
-        return CanvasLayout.from_dict(canvas) if canvas else None
+        return self.dataset.layout
 
-    @cached_property
+    @property
     def schema(self) -> RigSchema | None:
         """The rig schema the dataset was ingested with (``None`` for other datasets)."""
-        doc = self.tacdata_meta.get("schema")
-        return schema_from_dict(doc, file=self.root / META_FILE) if doc else None
+        return self.dataset.schema
 
     @cached_property
     def episodes(self) -> pl.DataFrame:
@@ -108,11 +92,9 @@ class DatasetSource:
         return self.episodes.filter(pl.col("episode_index") == index).row(0, named=True)
 
     def _tacdata_episode(self, index: int) -> dict[str, Any]:
-        for ep in self.tacdata_meta.get("episodes", []):
-            if ep.get("episode_index") == index:
-                found: dict[str, Any] = ep
-                return found
-        return {}
+        """The episode's provenance as a plain record (empty when not kept)."""
+        prov = self.dataset.provenance(self.dataset.episode(index))
+        return prov.to_dict() if prov is not None else {}
 
     def frames(self, index: int) -> pl.DataFrame:
         """The episode's rows of ``data/`` (numeric features), in frame order."""
@@ -155,19 +137,15 @@ class DatasetSource:
     def video_keys(self) -> list[str]:
         """Video features, canvas first."""
         keys = [k for k, ft in self.features.items() if ft.get("dtype") == "video"]
-        canvas = self.tacdata_meta.get("canvas_key")
+        canvas = self.dataset.canvas_key
         return sorted(keys, key=lambda k: k != canvas)
 
     def video_entity(self, key: str) -> str:
         """Entity path of a video feature: ``canvas``, ``visual/<view>`` or ``tactile/<view>``."""
-        described = self.tacdata_meta.get("video_features", {}).get(key, {})
-        kind = described.get("kind")
-        name = described.get("source") or key.removeprefix("observation.images.")
-        if kind == "canvas" or key == self.tacdata_meta.get("canvas_key"):
+        video = self.dataset.videos[key]  # described by tacdata, or guessed from the key
+        if video.kind is VideoKind.CANVAS:
             return CANVAS
-        if kind is None:
-            kind = "tactile" if "tactile" in key else "visual"
-        return f"{TACTILE if kind == 'tactile' else VISUAL}/{name}"
+        return f"{TACTILE if video.kind is VideoKind.TACTILE else VISUAL}/{video.source}"
 
     def log_episode(
         self,
@@ -242,7 +220,7 @@ class DatasetSource:
 
     def _log_metadata(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
         ep = self._tacdata_episode(index)
-        described = self.tacdata_meta.get("video_features", {})
+        described = {k: v.describe() for k, v in self.dataset.videos.items()}
         by_entity = {v.entity: v for v in log.videos}
         rows = []
         for key in self.video_keys():

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import rerun as rr
 
+from tacdata.dataset.format import is_dataset
 from tacdata.errors import SourceError, TacdataError
 from tacdata.modes import HevcMode
 from tacdata.outpath import output_file
@@ -32,11 +33,6 @@ __all__ = ["APPLICATION_ID", "HevcMode", "is_dataset", "view"]
 
 APPLICATION_ID = "tacdata"
 _DEFAULT_GRPC_PORT = 9876
-
-
-def is_dataset(source: Path) -> bool:
-    """Whether ``source`` is a LeRobot dataset (it has ``meta/info.json``)."""
-    return (Path(source) / "meta" / "info.json").is_file()
 
 
 def view(

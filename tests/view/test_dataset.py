@@ -133,6 +133,6 @@ def test_dataset_episode_out_of_range(view_dataset: Dataset, tmp_path: Path) -> 
 
 def test_unfinalised_dataset_is_reported(tmp_path: Path) -> None:
     (tmp_path / "meta").mkdir()
-    (tmp_path / "meta" / "info.json").write_text('{"fps": 30, "features": {}}')
+    (tmp_path / "meta" / "info.json").write_text('{"codebase_version": "v3.0", "fps": 30, "features": {}}')
     with pytest.raises(DatasetError, match="was not finalised"):
         view(tmp_path, [0], save=tmp_path / "x.rrd")
