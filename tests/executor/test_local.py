@@ -122,3 +122,16 @@ def test_cli_rejects_unknown_executor_and_stray_address(command: str, tmp_path: 
     assert result.exit_code == 2 and "unknown executor 'spark'" in result.output
     result = runner.invoke(app, [*base, "--address", "10.0.0.1:6379"])
     assert result.exit_code == 2 and "--address is for --executor ray" in result.output
+
+
+def test_the_executor_sits_below_ingest_and_phases() -> None:
+    """Importing the executors loads neither domain (no import cycle through a task module)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, tacdata.executor, tacdata.executor.progress; "
+        "print(sorted(m for m in sys.modules if m.startswith(('tacdata.ingest', 'tacdata.phases'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
