@@ -11,7 +11,7 @@ from pathlib import Path
 import av
 import numpy as np
 
-from tacdata.errors import DecodeError
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
 from tacdata.video.scale import ScaleTo, frame_to_array
 from tacdata.video.segment import VideoSegment
 
@@ -63,9 +63,11 @@ def probe(path: Path, *, stream: str | None = None, episode: str | None = None) 
                 fps=fps,
                 pix_fmt=ctx.pix_fmt,
             )
-    except (av.error.FFmpegError, IndexError, OSError) as exc:
-        raise DecodeError(
-            f"cannot open video ({exc}); the file is missing, truncated or not a video",
+    except FFMPEG_ERRORS as exc:
+        raise decode_error(
+            exc,
+            "cannot open video",
+            hint="the file is missing, truncated or not a video",
             episode=episode,
             stream=stream,
             file=path,
@@ -182,12 +184,9 @@ def _decode(
     except GeneratorExit:
         # Closed early (or at interpreter exit, when av.error may be gone): nothing to report.
         raise
-    except (av.error.FFmpegError, IndexError, OSError) as exc:
-        raise DecodeError(
-            f"video decode failed after {index} frames ({exc}); the file is missing, corrupt or truncated",
-            episode=episode,
-            stream=stream,
-            file=path,
+    except FFMPEG_ERRORS as exc:
+        raise decode_error(
+            exc, f"video decode failed after {index} frames", episode=episode, stream=stream, file=path
         ) from exc
 
 
@@ -197,5 +196,5 @@ def count_frames(path: Path, *, stream: str | None = None, episode: str | None =
         with closing(av.open(str(path))) as container:
             vs = container.streams.video[0]
             return sum(1 for p in container.demux(vs) if p.size > 0)
-    except (av.error.FFmpegError, IndexError, OSError) as exc:
-        raise DecodeError(f"cannot demux video ({exc})", episode=episode, stream=stream, file=path) from exc
+    except FFMPEG_ERRORS as exc:
+        raise decode_error(exc, "cannot demux video", episode=episode, stream=stream, file=path) from exc
