@@ -19,8 +19,18 @@ from typing import Any
 
 import numpy as np
 
+from tacdata.canvas import CanvasLayout
 from tacdata.dataset.features import VideoKind
-from tacdata.dataset.format import EPISODES_DIR, INFO_FILE, STATS_FILE, TASKS_FILE, V30, convert_command
+from tacdata.dataset.format import (
+    BOOKKEEPING_FEATURES,
+    EPISODES_DIR,
+    INFO_FILE,
+    PHASE_FEATURES,
+    STATS_FILE,
+    TASKS_FILE,
+    V30,
+    convert_command,
+)
 from tacdata.dataset.meta import DatasetMeta
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.report import CheckReport
@@ -77,6 +87,7 @@ def check_dataset(
     rows = _check_data(meta, report)
     _check_videos(dataset, report, rows, decode=decode)
     _check_stats(meta, report)
+    _check_values(meta, report)
     _check_canvas(dataset, report)
     if load:
         _check_load(meta, report, repo_id)
@@ -351,6 +362,114 @@ def _check_stats(meta: DatasetMeta, report: CheckReport) -> None:
             report.error("stats", "statistics contain NaN or infinite values", feature=key)
 
 
+#: Recomputed statistics must match ``stats.json`` this closely: min and max exactly, the mean
+#: within this relative tolerance, the variance within it relative to ``max(var, mean**2)``
+#: (LeRobot aggregates per-episode stats as ``E[x**2] - E[x]**2``, whose rounding leaves a
+#: constant column a std of a few 1e-6 instead of 0).
+STATS_RTOL = 1e-4
+_STATS_ATOL = 1e-9
+
+
+def _check_values(meta: DatasetMeta, report: CheckReport) -> None:
+    """Every numeric column scanned for NaN/inf, and its statistics recomputed from the rows."""
+    import pyarrow.parquet as pq
+
+    report.checked.append("values")
+    keys = [
+        k
+        for k, ft in meta.features.items()
+        if isinstance(ft, dict)
+        and ft.get("dtype") in ("float32", "float64", "int64", "int32", "bool")
+        and k not in BOOKKEEPING_FEATURES
+    ]
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    for path in sorted((meta.root / "data").glob("*/*.parquet")):
+        try:
+            table = pq.read_table(path, columns=list(keys))
+        except Exception:  # reported by the data step
+            return
+        for key in keys:
+            column = table.column(key).combine_chunks()
+            values = column.flatten() if hasattr(column, "flatten") else column
+            parts[key].append(
+                np.asarray(values.to_numpy(zero_copy_only=False), dtype=np.float64).reshape(len(column), -1)
+            )
+    for key in keys:
+        if not parts[key]:
+            continue
+        data = np.concatenate(parts[key])
+        bad = ~np.isfinite(data)
+        if bad.any():
+            rows = np.flatnonzero(bad.any(axis=1))
+            report.error(
+                "values",
+                f"{int(bad.sum())} NaN or infinite values (first at global row {int(rows[0])})",
+                feature=key,
+            )
+            continue
+        if key in PHASE_FEATURES:  # a write-back's; episodes appended later are not in its stats
+            continue
+        _compare_stats(key, data, (meta.stats or {}).get(key), report)
+
+
+def _compare_stats(key: str, data: np.ndarray, stored: object, report: CheckReport) -> None:
+    if not isinstance(stored, dict) or not len(data):
+        return
+    want = {
+        "min": data.min(axis=0),
+        "max": data.max(axis=0),
+        "mean": data.mean(axis=0),
+        "std": data.std(axis=0),
+    }
+    for name, value in want.items():
+        try:
+            have = np.asarray(stored[name], dtype=np.float64).reshape(value.shape)
+        except (KeyError, TypeError, ValueError):
+            continue  # missing or misshapen: reported by the stats step
+        exact = name in ("min", "max")
+        if exact:
+            close = np.array_equal(have, value)
+        elif name == "mean":
+            close = np.allclose(have, value, rtol=STATS_RTOL, atol=_STATS_ATOL)
+        else:
+            scale = np.maximum(value**2, want["mean"] ** 2)
+            close = bool(np.all(np.abs(have**2 - value**2) <= STATS_RTOL * scale + _STATS_ATOL))
+        if not close:
+            worst = int(np.argmax(np.abs(have - value)))
+            report.error(
+                "stats",
+                f"{name} in stats.json does not match the data (dimension {worst}: stored "
+                f"{have.ravel()[worst]:.6g}, recomputed {value.ravel()[worst]:.6g}"
+                + ("" if exact else f", tolerance rtol {STATS_RTOL:g}")
+                + ")",
+                feature=key,
+            )
+
+
+def _check_tiles(layout: CanvasLayout, key: str, report: CheckReport) -> None:
+    """Every tile inside the canvas and none overlapping another."""
+    for tile in layout.tiles:
+        if (
+            tile.w <= 0
+            or tile.h <= 0
+            or tile.x < 0
+            or tile.y < 0
+            or tile.x + tile.w > layout.width
+            or (tile.y + tile.h > layout.height)
+        ):
+            report.error(
+                "canvas",
+                f"tile {tile.name} ({tile.w}x{tile.h} at x={tile.x}, y={tile.y}) does not fit the "
+                f"{layout.height}x{layout.width} canvas",
+                feature=key,
+            )
+    tiles = list(layout.tiles)
+    for i, a in enumerate(tiles):
+        for b in tiles[i + 1 :]:
+            if a.x < b.x + b.w and b.x < a.x + a.w and a.y < b.y + b.h and b.y < a.y + a.h:
+                report.error("canvas", f"tiles {a.name} and {b.name} overlap", feature=key)
+
+
 def _check_canvas(dataset: TacdataDataset, report: CheckReport) -> None:
     report.checked.append("canvas")
     if not dataset.is_tacdata:
@@ -381,6 +500,7 @@ def _check_canvas(dataset: TacdataDataset, report: CheckReport) -> None:
             f"feature shape {shape} does not match the {layout.height}x{layout.width} layout",
             feature=key,
         )
+    _check_tiles(layout, key, report)
     report.summary["canvas"] = (
         f"{layout.height}x{layout.width}, {len(layout.tiles)} tiles, seam x={layout.seam_x}"
     )
