@@ -27,7 +27,17 @@ def test_check_passes_on_ingested_dataset(full_dataset: tuple[Path, IngestResult
     out, _ = full_dataset
     report = check_dataset(out)
     assert report.ok, report.to_text()
-    assert report.checked == ["meta", "counts", "data", "timestamps", "videos", "stats", "values", "canvas", "load"]
+    assert report.checked == [
+        "meta",
+        "counts",
+        "data",
+        "timestamps",
+        "videos",
+        "stats",
+        "values",
+        "canvas",
+        "load",
+    ]
     assert report.summary["canvas"] == "256x640, 4 tiles, seam x=512"
     result = runner.invoke(app, ["check", str(out)])
     assert result.exit_code == 0, result.output
