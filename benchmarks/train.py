@@ -1,11 +1,14 @@
-"""Training-sample throughput: plain LeRobotDataset vs Stage1Dataset vs Stage2Dataset.
+"""Training-sample throughput: plain LeRobotDataset vs Stage1Dataset vs Stage2Dataset, raw and stress.
 
-All three read the same 256x640 AV1 canvas dataset (LeRobot's default codec, GOP 2) made by
-``tacdata ingest`` from three synthetic 480x640 episodes, through a ``DataLoader`` with
-``num_workers`` 0 and 2 in the same run, drawing the same shuffled sample indices. The plain
-dataset gets the Stage-1 ``delta_timestamps`` (13 canvas frames at stride 4, 48 actions).
-Targets: Stage 1 >= 1.5x plain at each one's best worker count; Stage 2 <= 30% slower
-than Stage 1.
+All read the same 256x640 AV1 canvas dataset (LeRobot's default codec, GOP 2) made by
+``tacdata ingest --view-features`` from three synthetic 480x640 episodes, through a
+``DataLoader`` with ``num_workers`` 0 and 2 in the same run, drawing the same shuffled sample
+indices. The plain dataset gets the Stage-1 ``delta_timestamps`` (13 canvas frames at stride 4,
+48 actions). Targets: with ``tactile="stress"`` at most 1.25x the time per sample of
+``tactile="raw"`` (Stage 1 and Stage 2); both at least 1.5x the plain path (pyav, and
+torchcodec when it loads). Also measured: the stress maps computed on the stored 480x640
+tactile views (``tactile_source="features"``) against the 128x128 canvas tiles (the default):
+time per sample and how much the maps differ.
 
     .venv/bin/python benchmarks/train.py [--dataset DIR] [--keep DIR] [--samples N]
 """
@@ -36,7 +39,7 @@ def make_dataset(work: Path) -> Path:
         return out
     t0 = time.perf_counter()
     record_session(raw, SynthConfig(tasks=("plug",), episodes=3, seed=0), workers=2)
-    ingest([raw], schema=default_schema(), out=out, workers=2)
+    ingest([raw], schema=default_schema(), out=out, workers=2, view_features=True)
     print(f"dataset: {out} ({time.perf_counter() - t0:.0f} s to record and ingest)", flush=True)
     return out
 
@@ -67,6 +70,58 @@ def throughput(dataset: Any, order: list[int], workers: int, collate: Callable |
     return n / wall, 1000 * (_cpu_s() - cpu0) / len(order)
 
 
+def _plain(root: Path, canvas: str, fps: float, backend: str) -> Any:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(
+        f"bench/plain-{backend}",
+        root=root,
+        video_backend=backend,
+        delta_timestamps={canvas: [4 * i / fps for i in range(13)], "action": [k / fps for k in range(48)]},
+    )
+
+
+def _torchcodec_loads() -> bool:
+    try:
+        from torchcodec.decoders import VideoDecoder  # noqa: F401
+    except Exception:  # missing system FFmpeg libraries raise RuntimeError/OSError
+        return False
+    return True
+
+
+def source_figure(stage1: Any, n: int = 12) -> None:
+    """Stress on the stored per-view tactile videos vs on the canvas tiles: cost and difference."""
+    import numpy as np
+
+    from tacdata.canvas import Fit
+    from tacdata.train import Stage1Dataset
+    from tacdata.train.views import fit_view
+
+    if not stage1.index.tactile_features():
+        print("no stored tactile features: source comparison skipped")
+        return
+    feats = Stage1Dataset(
+        stage1.index.root, index=stage1.index, stats=stage1.stats, tactile_source="features"
+    )
+    picks = np.linspace(0, len(stage1) - 1, n).astype(int).tolist()
+    times, diffs = {}, []
+    for name, ds in (("canvas tiles", stage1), ("stored views", feats)):
+        ds[picks[0]]
+        t0 = time.perf_counter()
+        for i in picks:
+            ds[i]
+        times[name] = 1000 * (time.perf_counter() - t0) / n
+    for i in picks:
+        a, b = stage1[i]["tactile"], feats[i]["tactile"]
+        b = fit_view(b, tuple(a.shape[-2:]), Fit.STRETCH)
+        diffs.append(float((a - b).abs().mean()))
+    print(
+        f"stress source: canvas tiles {times['canvas tiles']:.0f} ms/sample, stored views "
+        f"{times['stored views']:.0f} ms/sample (num_workers=0); mean |map difference| at 128x128 "
+        f"{np.mean(diffs):.4f} (maps span [-1, 1])"
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", type=Path, help="use this tacdata dataset instead of making one")
@@ -81,30 +136,27 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="tacdata-bench-train-") as tmp:
         root = args.dataset or make_dataset(args.keep or Path(tmp))
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
         stage1 = Stage1Dataset(root, progress=False)
-        stage2 = Stage2Dataset(root, index=stage1.index, stats=stage1.stats, tactile_source="canvas")
-        fps = stage1.index.fps
-        canvas = stage1.index.canvas_key
-        plain = LeRobotDataset(
-            "bench/plain",
-            root=root,
-            video_backend="pyav",
-            delta_timestamps={
-                canvas: [4 * i / fps for i in range(13)],
-                "action": [k / fps for k in range(48)],
-            },
-        )
+        ix, st = stage1.index, stage1.stats
+        stage2 = Stage2Dataset(root, index=ix, stats=st, tactile_source="canvas")
+        raw1 = Stage1Dataset(root, index=ix, stats=st, tactile="raw")
+        raw2 = Stage2Dataset(root, index=ix, stats=st, tactile_source="canvas", tactile="raw")
+        plains = [("plain LeRobotDataset", _plain(root, ix.canvas_key, ix.fps, "pyav"))]
+        if _torchcodec_loads():
+            plains.append(("plain (torchcodec)", _plain(root, ix.canvas_key, ix.fps, "torchcodec")))
+        else:
+            print("torchcodec does not load here (no system FFmpeg): plain path measured with pyav only")
         order = np.random.default_rng(0).permutation(len(stage1))[: args.samples].tolist()
         rows: dict[str, dict[int, float]] = {}
         cpu: dict[str, dict[int, float]] = {}
         for rnd in range(args.rounds):  # interleaved rounds, best kept: robust to load spikes
             for workers in (0, 2):
                 for name, ds, fn in (
-                    ("plain LeRobotDataset", plain, None),
-                    ("Stage1Dataset", stage1, collate),
-                    ("Stage2Dataset", stage2, collate),
+                    *((name, plain, None) for name, plain in plains),
+                    ("Stage1 raw", raw1, collate),
+                    ("Stage1 stress", stage1, collate),
+                    ("Stage2 raw", raw2, collate),
+                    ("Stage2 stress", stage2, collate),
                 ):
                     rate, ms = throughput(ds, order, workers, fn)
                     rows.setdefault(name, {})
@@ -122,20 +174,25 @@ def main() -> int:
             cells = [f"workers={w}: {v:6.1f}/s ({cpu[name][w]:5.1f} ms)" for w, v in r.items()]
             print(f"{name:22s} " + "  ".join(cells))
         best = {name: max(r.values()) for name, r in rows.items()}
-        s1 = best["Stage1Dataset"] / best["plain LeRobotDataset"]
-        slow = 1 - best["Stage2Dataset"] / best["Stage1Dataset"]
-        per_frame = sum(a.nbytes for a in (stage1.index.state, stage1.index.action, stage1.index.timestamp))
-        print(f"episodes {len(stage1.index.episodes)}, frames {len(stage1)}, samples per run {len(order)}")
-        print(f"Stage 1 / plain (best worker counts): {s1:.2f}x (target >= 1.5x)")
-        print(f"Stage 2 vs Stage 1: {100 * slow:.0f}% slower (target <= 30%)")
-        cpu1, cpu2, cpu0 = (
-            min(cpu[n].values()) for n in ("Stage1Dataset", "Stage2Dataset", "plain LeRobotDataset")
-        )
-        print(f"CPU per sample: plain / Stage 1 {cpu0 / cpu1:.2f}x, Stage 2 / Stage 1 {cpu2 / cpu1:.2f}x")
+        plain_best = max(v for k, v in best.items() if k.startswith("plain"))
+        per_frame = sum(a.nbytes for a in (ix.state, ix.action, ix.timestamp))
+        print(f"episodes {len(ix.episodes)}, frames {len(stage1)}, samples per run {len(order)}")
+        ok = True
+        for stage in ("Stage1", "Stage2"):
+            cost = best[f"{stage} raw"] / best[f"{stage} stress"]
+            vs_raw = best[f"{stage} raw"] / plain_best
+            vs_stress = best[f"{stage} stress"] / plain_best
+            print(
+                f"{stage}: stress time/sample {cost:.2f}x raw (target <= 1.25x); raw {vs_raw:.2f}x, "
+                f"stress {vs_stress:.2f}x the best plain path (target >= 1.5x)"
+            )
+            ok = ok and cost <= 1.25 and min(vs_raw, vs_stress) >= 1.5
+        print(f"index memory: {per_frame / len(stage1):.0f} bytes per frame; no video held between samples")
+        print(f"tactile references cached per worker: at most {stage1._references.max_entries} episodes")
+        source_figure(stage1)
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"index memory: {per_frame / len(stage1):.0f} bytes per frame; no video held between samples")
         print(f"peak RSS of this process: {rss:.0f} MiB")
-        ok = s1 >= 1.5 and slow <= 0.30
     return 0 if ok else 1
 
 

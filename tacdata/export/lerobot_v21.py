@@ -152,19 +152,17 @@ def _copy_segment(source: TacdataDataset, ep: Episode, key: str, target: Path) -
     try:
         with av.open(str(seg.path)) as src, av.open(str(partial), "w", format="mp4") as dst:
             stream = src.streams.video[0]
-            time_base = stream.time_base
-            if time_base is None:
-                raise DatasetError(
-                    f"the video of {key} has no time base", file=seg.path, episode=ep.episode_id
-                )
+            if stream.time_base is None:
+                raise DatasetError("the video stream has no time base", file=seg.path, episode=ep.episode_id)
+            tb = float(stream.time_base)
             out_stream = dst.add_stream_from_template(stream, opaque=True)
             base = None
-            src.seek(max(int(lo / float(time_base)), 0), stream=stream, backward=True, any_frame=False)
+            src.seek(max(int(lo / tb), 0), stream=stream, backward=True, any_frame=False)
             copied = 0
             for packet in src.demux(stream):
                 if packet.pts is None or packet.size == 0:
                     continue
-                t = float(packet.pts * time_base)
+                t = packet.pts * tb
                 if t < lo:
                     continue
                 if t >= hi:

@@ -189,9 +189,7 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
                 encoder_id=encoder_id,
                 dataset=self.index.root,
             )
-            used: Sequence[int] = (
-                np.unique(self.index.task_index[self._origin_row]).tolist() if len(self._origin_row) else []
-            )
+            used = np.unique(self.index.task_index[self._origin_row]).tolist()
             self.text.check(self.index.tasks.get(int(i), "") for i in used)
         self.epoch = 0
 

@@ -2,7 +2,7 @@
 
 Upstream (``starVLA/dataloader/vla/tactile_stress.py``) turns every tactile view into a map
 in [-1, 1] before the model sees it; the model's tactile branch only clamps to [-1, 1]. Per
-tactile view and per episode (docs/design.md, "Training samples", tactile values):
+tactile view and per episode (DESIGN.md, "Tactile values"):
 
 * ``stress``: grey ``g = RGB . (0.299, 0.587, 0.114)``; from the episode's first
   ``baseline_frames`` frames ``baseline`` = per-pixel median and ``noise`` = per-pixel 99th
@@ -66,8 +66,8 @@ def gaussian_kernel(sigma: float) -> np.ndarray:
     size = int(np.floor(sigma * 4 * 2 + 1 + 0.5)) | 1
     x = np.arange(size, dtype=np.float64) - (size - 1) / 2
     kernel = np.exp(-(x * x) / (2 * sigma * sigma))
-    normalised: np.ndarray = (kernel / kernel.sum()).astype(np.float32)
-    return normalised
+    out: np.ndarray = (kernel / kernel.sum()).astype(np.float32)
+    return out
 
 
 def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +137,8 @@ class TactileTransform:
             return frames
         if self.mode is TactileMode.RESIDUAL:
             out: np.ndarray = (frames.astype(np.float32) - reference) / np.float32(255.0)
-            return np.clip(out, -1.0, 1.0, out=out)
+            np.clip(out, -1.0, 1.0, out=out)
+            return out
         baseline, noise = reference
         cleaned = np.abs(to_gray(frames) - baseline)
         cleaned -= noise
