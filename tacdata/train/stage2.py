@@ -143,10 +143,10 @@ class Stage2Dataset(Stage1Dataset):
         8-bit views take the canvas's own resize (``fit_image``), so a raw stored view equals
         its canvas tile; maps in [-1, 1] are resized as floats.
         """
+        grey = self.tactile.mode is TactileMode.STRESS
         if self.tactile_size is None or tuple(views.shape[-2:]) == self.tactile_size:
-            return views
+            return views.expand(*views.shape[:-3], 3, *views.shape[-2:]) if grey else views
         if views.dtype != torch.uint8:
-            grey = self.tactile.mode is TactileMode.STRESS
             return fit_view(views, self.tactile_size, Fit.STRETCH, grey=grey)
         h, w = self.tactile_size
         hwc = views.permute(0, 1, 3, 4, 2).numpy()

@@ -128,10 +128,17 @@ class TactileTransform:
             return first[0].astype(np.float32)
         return None
 
-    def apply(self, frames: np.ndarray, reference: Any) -> np.ndarray:
-        """Frames ``(N, H, W, 3)`` uint8 of one view to ``(N, H, W, 3)`` float32 in [-1, 1].
+    @property
+    def channels(self) -> int:
+        """Channels :meth:`apply` returns: 1 for stress (one grey map, repeated to 3 only when
+        the views are handed over), 3 for residual and raw."""
+        return 1 if self.mode is TactileMode.STRESS else 3
 
-        ``raw`` returns the frames unchanged (uint8).
+    def apply(self, frames: np.ndarray, reference: Any) -> np.ndarray:
+        """Frames ``(N, H, W, 3)`` uint8 of one view to ``(N, H, W, C)`` float32 in [-1, 1].
+
+        ``C`` is :attr:`channels`: stress maps are grey, one channel (upstream repeats it to
+        three); ``raw`` returns the frames unchanged (uint8).
         """
         if self.mode is TactileMode.RAW:
             return frames
@@ -140,17 +147,19 @@ class TactileTransform:
             np.clip(out, -1.0, 1.0, out=out)
             return out
         baseline, noise = reference
-        cleaned = np.abs(to_gray(frames) - baseline)
+        cleaned = to_gray(frames)
+        cleaned -= baseline
+        np.abs(cleaned, out=cleaned)
         cleaned -= noise
         cleaned -= np.float32(self.margin)
         np.maximum(cleaned, 0.0, out=cleaned)
         if self.blur_sigma > 0:
-            kernel = gaussian_kernel(float(self.blur_sigma))
-            ndimage.correlate1d(cleaned, kernel, axis=-1, mode="mirror", output=cleaned)
-            ndimage.correlate1d(cleaned, kernel, axis=-2, mode="mirror", output=cleaned)
-        stress = np.clip(cleaned * np.float32(self.gain / 255.0), 0.0, 1.0)
-        value = stress * np.float32(2.0) - np.float32(1.0)
-        return np.repeat(value[..., None], 3, axis=-1)
+            _blur_nonzero(cleaned, gaussian_kernel(float(self.blur_sigma)))
+        cleaned *= np.float32(self.gain / 255.0)
+        np.clip(cleaned, 0.0, 1.0, out=cleaned)
+        cleaned *= np.float32(2.0)
+        cleaned -= np.float32(1.0)
+        return cleaned[..., None]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -160,6 +169,26 @@ class TactileTransform:
             "blur_sigma": self.blur_sigma,
             "baseline_frames": self.baseline_frames,
         }
+
+
+def _blur_nonzero(frames: np.ndarray, kernel: np.ndarray) -> None:
+    """Blur ``(N, H, W)`` float32 frames in place, skipping frames that are all zero.
+
+    Below the noise floor a map is exactly zero and the blur of zeros is zero: frames at rest
+    (most of an episode) cost a scan; the others are blurred together, two separable passes
+    with reflect-101 borders (``mode="mirror"``), OpenCV's default.
+    """
+    busy = frames.reshape(len(frames), -1).any(axis=1)
+    if not busy.any():
+        return
+    if busy.all():
+        ndimage.correlate1d(frames, kernel, axis=-1, mode="mirror", output=frames)
+        ndimage.correlate1d(frames, kernel, axis=-2, mode="mirror", output=frames)
+        return
+    some = frames[busy]
+    ndimage.correlate1d(some, kernel, axis=-1, mode="mirror", output=some)
+    ndimage.correlate1d(some, kernel, axis=-2, mode="mirror", output=some)
+    frames[busy] = some
 
 
 class BaselineCache:

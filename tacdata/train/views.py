@@ -21,11 +21,12 @@ def fit_view(
 ) -> torch.Tensor:
     """Frames ``(..., C, H, W)`` to ``(..., C, size[0], size[1])`` by ``fit``; a no-op at that size.
 
-    ``grey``: the channels are equal (stress maps), so one is resized and repeated.
+    ``grey``: the view is one grey channel, or three equal ones (stress maps): one channel is
+    resized and shown as three (a zero-copy ``expand``).
     """
-    if grey and view.shape[-3] > 1:
+    if grey:
         one = fit_view(view[..., :1, :, :], size, fit)
-        return one.expand(*one.shape[:-3], view.shape[-3], *one.shape[-2:])
+        return one.expand(*one.shape[:-3], 3, *one.shape[-2:])
     th, tw = int(size[0]), int(size[1])
     h, w = int(view.shape[-2]), int(view.shape[-1])
     if (h, w) == (th, tw):

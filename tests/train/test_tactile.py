@@ -67,10 +67,11 @@ def test_canvas_tiles_match_the_formulas_in_both_episodes_of_a_shared_video(inde
         for v, t in enumerate(tiles):
             tile = (slice(None), slice(t.y, t.y + t.h), slice(t.x, t.x + t.w))
             want = _stress(frames[tile], first[tile])
-            np.testing.assert_allclose(got_s[v], want, atol=1e-5, rtol=0)
+            assert (want == want[..., :1]).all()  # grey: upstream repeats one map to 3 channels
+            np.testing.assert_allclose(got_s[v][..., 0], want[..., 0], atol=1e-5, rtol=0)
             np.testing.assert_allclose(got_r[v], _residual(frames[tile], first[tile]), atol=1e-5, rtol=0)
             assert want.max() > 0.5 and want.min() == -1.0  # the check sees contact and rest
-        assert got_s[0].dtype == np.float32 and got_s[0].shape == (len(rows), 128, 128, 3)
+        assert got_s[0].dtype == np.float32 and got_s[0].shape == (len(rows), 128, 128, 1)
 
 
 def test_named_options_and_features_of_an_episode_starting_in_contact(foreign_dataset: Path) -> None:
@@ -91,11 +92,11 @@ def test_named_options_and_features_of_an_episode_starting_in_contact(foreign_da
         for v, key in enumerate(FOREIGN_TACTILE):
             first = _decode(ix, ep, key, np.arange(6))
             want = _stress(_decode(ix, ep, key, rows), first, gain=4.0, margin=0.5, sigma=1.5)
-            np.testing.assert_allclose(got[v], want, atol=1e-5, rtol=0)
-            assert got[v].shape == (4, 120, 160, 3)  # the view's own pixels, before any resize
+            np.testing.assert_allclose(got[v][..., 0], want[..., 0], atol=1e-5, rtol=0)
+            assert got[v].shape == (4, 120, 160, 1)  # the view's own pixels, before any resize
     sample = ds[3]
     assert sample["frames"].shape == (13, 3, 256, 640)  # canvas composed from the camera features
-    assert sample["tactile"].shape == (13, 2, 3, 120, 160)
+    assert sample["tactile"].shape == (13, 2, 1, 120, 160)  # one grey channel per view
 
 
 def test_references_are_per_episode_and_bounded() -> None:
