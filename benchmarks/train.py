@@ -191,7 +191,6 @@ def main() -> int:
         print(f"tactile references cached per worker: at most {stage1._references.max_entries} episodes")
         source_figure(stage1)
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"index memory: {per_frame / len(stage1):.0f} bytes per frame; no video held between samples")
         print(f"peak RSS of this process: {rss:.0f} MiB")
     return 0 if ok else 1
 
