@@ -11,8 +11,12 @@ RGB cameras are small because phases never reads them), then, in the same run:
    the same episode made four times longer (its tactile packets and gripper rows repeated,
    remuxed without re-encoding), to show memory does not grow with episode length.
 
+4. ``--lag 1,5`` (both lags from one decode) and ``tacdata audit`` (``run_audit``) against
+   the single-lag analysis, all with ``workers=1`` and no figures.
+
 Prints the ratios (targets: analysis / decode <= 1.3, workers 1 / workers 2 >= 1.7, memory
-4x / 1x ~ 1). It also times the same decode on one thread, as the workers decode, in this
+4x / 1x ~ 1, lags 1,5 / lag 1 <= 1.2, audit / phases <= 1.1). ``--parts audit`` runs only the
+decode baseline and part 4. It also times the same decode on one thread, as the workers decode, in this
 process and split over two warm processes: their ratio is about the most two workers can gain
 on the machine at that moment (on a shared, loaded machine it is well below 2). Sixteen
 episodes by default: with eight, the pool's fixed start-up (about half a second of imports)
@@ -90,13 +94,24 @@ def decode_parallel(videos: list[Path], pool: object) -> float:
     return time.perf_counter() - start
 
 
-def analysis(root: Path, out: Path, workers: int, figures: bool) -> float:
-    """Wall time of ``run_phases`` over the session."""
-    from tacdata.phases import run_phases
+def analysis(root: Path, out: Path, workers: int, figures: bool, lags: tuple[int, ...] = (1,)) -> float:
+    """Wall time of ``run_phases`` over the session (every lag of ``lags`` from one decode)."""
+    from tacdata.phases import PhaseOptions, run_phases
+
+    shutil.rmtree(out, ignore_errors=True)
+    options = PhaseOptions(lag=lags[0], extra_lags=lags[1:])
+    start = time.perf_counter()
+    run_phases([root], out, workers=workers, figures=figures, options=options)
+    return time.perf_counter() - start
+
+
+def audit(root: Path, out: Path, workers: int) -> float:
+    """Wall time of ``run_audit`` (the analysis and the audit from one decode), no figures."""
+    from tacdata.audit import run_audit
 
     shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
-    run_phases([root], out, workers=workers, figures=figures)
+    run_audit([root], out, workers=workers, figures=False)
     return time.perf_counter() - start
 
 
@@ -169,6 +184,65 @@ def peak_memory(episode: Path) -> tuple[int, float, float]:
     return int(frames), int(before) / 1024, int(after) / 1024
 
 
+def episode_costs(root: Path, repeats: int) -> dict[str, float]:
+    """In this process, on the first episode (best of ``repeats``; steadier than whole runs on a
+    shared machine): the analysis at lag 1, at lags 1 and 5, with the audit's thumbnails, and
+    ``audit_episode`` on its result."""
+    from tacdata.audit import AuditOptions, audit_episode
+    from tacdata.phases import PhaseOptions, analyse_episode
+    from tacdata.schema import default_schema
+    from tacdata.sources.folder.reader import FolderEpisode
+
+    schema = default_schema()
+    reader = FolderEpisode(sorted(p.parent for p in root.rglob("metadata.json"))[0])
+    kw = {"gripper": schema.gripper, "tactile_streams": [v.key for v in schema.tactile_views], "fps": 30.0}
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        for key, options, thumbs in (
+            ("episode_lag1", PhaseOptions(), False),
+            ("episode_lag15", PhaseOptions(extra_lags=(5,)), False),
+            ("episode_audit_decode", PhaseOptions(), True),
+        ):
+            start = time.perf_counter()
+            analysis = analyse_episode(reader, options=options, thumbnails=thumbs, **kw)  # type: ignore[arg-type]
+            best[key] = min(best.get(key, float("inf")), time.perf_counter() - start)
+        start = time.perf_counter()
+        audit_episode(analysis, reader, AuditOptions())
+        best["episode_audit_episode"] = min(
+            best.get("episode_audit_episode", float("inf")), time.perf_counter() - start
+        )
+    return best
+
+
+def audit_part(root: Path, work: Path, videos: list[Path], args: argparse.Namespace) -> int:
+    """Part 4 alone: one lag, two lags from one decode, and the audit (best of ``repeats``)."""
+    best: dict[str, float] = {}
+    for _ in range(args.repeats):
+        for key, fn in (
+            ("decode", lambda: decode_baseline(videos, one_thread=True)[0]),
+            ("lag1", lambda: analysis(root, work / "o1", 1, False)),
+            ("lag15", lambda: analysis(root, work / "o15", 1, False, (1, 5))),
+            ("audit", lambda: audit(root, work / "oa", 1)),
+        ):
+            best[key] = min(best.get(key, float("inf")), fn())
+    best.update(episode_costs(root, args.repeats))
+    results = {
+        "episodes": args.episodes,
+        "tactile_size": args.size,
+        **{f"{k}_s": round(v, 3) for k, v in best.items()},
+        "lags_1_5_over_lag_1": round(best["lag15"] / best["lag1"], 3),
+        "audit_over_phases": round(best["audit"] / best["lag1"], 3),
+        "episode_lags_1_5_over_lag_1": round(best["episode_lag15"] / best["episode_lag1"], 3),
+        "episode_audit_over_phases": round(
+            (best["episode_audit_decode"] + best["episode_audit_episode"]) / best["episode_lag1"], 3
+        ),
+    }
+    print(json.dumps(results, indent=2))
+    if args.keep is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0 if results["lags_1_5_over_lag_1"] <= 1.2 and results["audit_over_phases"] <= 1.1 else 1
+
+
 def main() -> int:
     """Run the benchmark and print its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -176,6 +250,7 @@ def main() -> int:
     parser.add_argument("--size", default="480x640", help="tactile sensor size HxW")
     parser.add_argument("--keep", type=Path, default=None, help="reuse/keep the recorded session here")
     parser.add_argument("--repeats", type=int, default=2, help="runs per measurement (best is kept)")
+    parser.add_argument("--parts", choices=("all", "audit"), default="all", help="audit: only part 4")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     work = args.keep or Path(tempfile.mkdtemp(prefix="tacdata-bench-phases-"))
@@ -185,6 +260,8 @@ def main() -> int:
     print(f"session: {root} ({time.perf_counter() - t0:.0f} s to record)", flush=True)
     videos = tactile_videos(root)
     analysis(root, work / "warmup", 1, True)  # imports, page cache
+    if args.parts == "audit":
+        return audit_part(root, work, videos, args)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -202,6 +279,8 @@ def main() -> int:
             ("w2", lambda: analysis(root, work / "out2", 2, True)),
             ("w1_nofig", lambda: analysis(root, work / "out1", 1, False)),
             ("w2_nofig", lambda: analysis(root, work / "out2", 2, False)),
+            ("lag15", lambda: analysis(root, work / "out1", 1, False, (1, 5))),
+            ("audit", lambda: audit(root, work / "outa", 1)),
         ):
             best[key] = min(best.get(key, float("inf")), fn())
     pool.shutdown()
@@ -240,12 +319,16 @@ def main() -> int:
             "peak_mib": round(long_mem[2], 1),
         },
         "memory_ratio_4x_over_1x": round(long_mem[2] / short_mem[2], 3),
+        "lags_1_5_over_lag_1": round(best["lag15"] / best["w1_nofig"], 3),
+        "audit_over_phases": round(best["audit"] / best["w1_nofig"], 3),
     }
     print(json.dumps(results, indent=2))
     ok = (
         results["analysis_over_decode_workers1_nofig"] <= 1.3
         and results["speedup_workers2_nofig"] >= 1.7
         and results["memory_ratio_4x_over_1x"] <= 1.1
+        and results["lags_1_5_over_lag_1"] <= 1.2
+        and results["audit_over_phases"] <= 1.1
     )
     if args.keep is None:
         shutil.rmtree(work, ignore_errors=True)

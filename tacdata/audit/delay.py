@@ -39,20 +39,29 @@ def onset_score(x: np.ndarray, t: int, frames: int) -> float:
     """How well ``t`` marks a sustained step up: ``min(x[t], median(x[t : t + frames]))`` minus
     ``median(x[t - frames : t])``. The ``min`` puts the onset on the first changed frame, not
     the one before it, and gives a lone spike followed by unchanged frames no score."""
-    step = step_up(x, t, frames)
-    if not np.isfinite(x[t]) or not np.isfinite(step):
+    now = float(x[t])
+    after = _median(x[t : t + frames])
+    before = _median(x[max(0, t - frames) : t])
+    if now != now or after != after or before != before:  # NaN
         return float("nan")
-    after = float(np.nanmedian(x[t : t + frames]))
-    return min(float(x[t]), after) - (after - step)
+    return min(now, after) - before
 
 
 def step_up(x: np.ndarray, t: int, frames: int) -> float:
     """``median(x[t : t + frames]) - median(x[t - frames : t])``, ignoring NaN (NaN if undefined)."""
-    after = x[t : t + frames]
-    before = x[max(0, t - frames) : t]
-    if not np.isfinite(after).any() or not np.isfinite(before).any():
+    after = _median(x[t : t + frames])
+    before = _median(x[max(0, t - frames) : t])
+    return after - before
+
+
+def _median(values: np.ndarray) -> float:
+    """Median of the finite values of a few-element window (NaN if none); plain Python, as
+    ``np.nanmedian``'s overhead dwarfs three numbers."""
+    finite: list[float] = sorted(float(v) for v in values.tolist() if v == v)
+    n = len(finite)
+    if not n:
         return float("nan")
-    return float(np.nanmedian(after) - np.nanmedian(before))
+    return finite[n // 2] if n % 2 else (finite[n // 2 - 1] + finite[n // 2]) / 2
 
 
 def sustained_mean(x: np.ndarray, frames: int) -> np.ndarray:

@@ -66,9 +66,10 @@ def stream_timing(times_ns: np.ndarray | None, frames: int) -> StreamTiming:
 def stream_bitrate_kbps(reader: EpisodeReader, stream: str, duration_s: float) -> float | None:
     """Average bitrate of a view's encoded stream over the episode (kbit/s).
 
-    A per-episode video file (the folder layout) counts all its video packets; an episode's
-    span of a shared LeRobot MP4 counts the packets inside its span. Message sources (MCAP,
-    bags) give ``None``: their frames are not one encoded stream.
+    A per-episode video file (the folder layout) counts the whole file (a container adds well
+    under 1% at these rates); an episode's span of a shared LeRobot MP4 counts the packets
+    inside its span. Message sources (MCAP, bags) give ``None``: their frames are not one
+    encoded stream.
     """
     import av
 
@@ -77,6 +78,11 @@ def stream_bitrate_kbps(reader: EpisodeReader, stream: str, duration_s: float) -
         return None
     locate = getattr(reader, "video_segment", None)  # DatasetEpisode: a span of a shared file
     span = locate(stream) if callable(locate) else None
+    if span is None:
+        try:
+            return Path(info.path).stat().st_size * 8 / duration_s / 1000.0
+        except OSError:
+            return None
     lo, hi = span.window if span is not None else (-np.inf, np.inf)
     try:
         with av.open(str(info.path)) as container:

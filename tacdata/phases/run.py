@@ -60,7 +60,8 @@ def analyse_job(
         if audit is not None:
             from tacdata.audit.episode import audit_episode
 
-            analysis = replace(analysis, audit=audit_episode(analysis, job.reader, audit))
+            # the per-view traces served the audit; they need not travel back to the caller
+            analysis = replace(analysis, audit=audit_episode(analysis, job.reader, audit), views=())
         return analysis
     except TacdataError as exc:
         return EpisodeFailure.of(job.source, job.episode, exc)
