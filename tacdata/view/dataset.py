@@ -23,6 +23,7 @@ from tacdata.dataset.features import VideoKind
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.errors import DatasetError, TacdataError
 from tacdata.schema import RigSchema
+from tacdata.sources.base import EpisodeReader
 from tacdata.video.segment import video_segment
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
@@ -202,21 +203,42 @@ class DatasetSource:
         The dataset's own tactile video is re-encoded (or a GOP-2 canvas) and would turn the
         keyframe-artifact rule into noise; the raw HEVC streams carry the real keyframes.
         """
-        source_root = self._tacdata_episode(index).get("source_root")
-        if not source_root or not Path(source_root).exists():
-            log.notes.append(
-                "phases: the raw source of this episode is not available, c_t and phases not logged"
-            )
+        reader = self._raw_episode(index, log)
+        if reader is None:
             return
-        from tacdata.sources import open_episodes
         from tacdata.view.phases import log_phases
 
-        try:
-            reader = next(iter(open_episodes(Path(source_root), schema=self.schema)))
-        except (TacdataError, StopIteration) as exc:
-            log.notes.append(f"phases: cannot open the raw source {source_root} ({exc})")
-            return
         log_phases(rec, reader, log, schema=self.schema)
+
+    def _raw_episode(self, index: int, log: EpisodeLog) -> EpisodeReader | None:
+        """The recorded raw episode itself, never a walk of a recorded folder.
+
+        Provenance is data: a hostile or stale ``source_root`` (``/``) must not make ``view``
+        scan a filesystem. Only the exact episode path (``source_root/source_id``, relative,
+        no ``..``) is opened: a folder episode, or a single recording file as the source.
+        """
+        from tacdata.sources import open_episodes
+        from tacdata.sources.folder.reader import FolderEpisode, is_episode_folder
+
+        ep = self._tacdata_episode(index)
+        root, source_id = ep.get("source_root"), ep.get("source_id")
+        missing = "phases: the raw source of this episode is not available, c_t and phases not logged"
+        if not isinstance(root, str) or not root or not isinstance(source_id, str):
+            log.notes.append(missing)
+            return None
+        rel = Path(source_id)
+        candidate = Path(root) / rel
+        try:
+            if not rel.is_absolute() and ".." not in rel.parts and candidate.is_dir():
+                if is_episode_folder(candidate):
+                    return FolderEpisode(candidate, root=Path(root))
+            elif Path(root).is_file():  # one recording file: opening it reads only that file
+                return next(iter(open_episodes(Path(root), schema=self.schema)))
+        except (TacdataError, StopIteration, OSError) as exc:
+            log.notes.append(f"phases: cannot open the raw source {root} ({exc})")
+            return None
+        log.notes.append(missing)
+        return None
 
     def _log_metadata(self, rec: rr.RecordingStream, index: int, log: EpisodeLog) -> None:
         ep = self._tacdata_episode(index)
