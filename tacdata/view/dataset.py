@@ -214,27 +214,24 @@ class DatasetSource:
         """The recorded raw episode itself, never a walk of a recorded folder.
 
         Provenance is data: a hostile or stale ``source_root`` (``/``) must not make ``view``
-        scan a filesystem. Only the exact episode path (``source_root/source_id``, relative,
-        no ``..``) is opened: a folder episode, or a single recording file as the source.
+        scan a filesystem. ``source_root`` is the episode's folder or recording file as
+        ingested; only an episode folder itself, or that one file, is opened.
         """
         from tacdata.sources import open_episodes
         from tacdata.sources.folder.reader import FolderEpisode, is_episode_folder
 
         ep = self._tacdata_episode(index)
-        root, source_id = ep.get("source_root"), ep.get("source_id")
+        root, source_id = ep.get("source_root"), str(ep.get("source_id") or "")
         missing = "phases: the raw source of this episode is not available, c_t and phases not logged"
-        if not isinstance(root, str) or not root or not isinstance(source_id, str):
-            log.notes.append(missing)
-            return None
-        rel = Path(source_id)
-        candidate = Path(root) / rel
+        path = Path(root) if isinstance(root, str) and root else None
         try:
-            if not rel.is_absolute() and ".." not in rel.parts and candidate.is_dir():
-                if is_episode_folder(candidate):
-                    return FolderEpisode(candidate, root=Path(root))
-            elif Path(root).is_file():  # one recording file: opening it reads only that file
-                return next(iter(open_episodes(Path(root), schema=self.schema)))
-        except (TacdataError, StopIteration, OSError) as exc:
+            if path is not None and path.is_dir() and is_episode_folder(path):
+                return FolderEpisode(path, root=path.parent)
+            if path is not None and path.is_file():  # one recording: opening it reads only that file
+                readers = list(open_episodes(path, schema=self.schema))
+                same = [r for r in readers if source_id.endswith(r.episode_id)]
+                return (same or readers)[0]
+        except (TacdataError, IndexError, OSError) as exc:
             log.notes.append(f"phases: cannot open the raw source {root} ({exc})")
             return None
         log.notes.append(missing)
