@@ -54,12 +54,14 @@ def require_streams(reader: EpisodeReader, schema: RigSchema, names: Iterable[st
         return
     first = missing[0]
     detail = f"missing stream {first.key!r}; nearest streams present: {nearest_names(first.key, have)}"
+    file = getattr(reader, "root", None)
     lookup = getattr(reader, "stream", None)
     if lookup is not None:  # the reader's own wording (expected folder, nearest topics)
         try:
             lookup(first.key)
         except SourceError as exc:
             detail = exc.message
+            file = exc.file or file  # the expected stream path names what is missing best
     also = f"; also missing: {', '.join(repr(s.key) for s in missing[1:4])}" if len(missing) > 1 else ""
     if len(missing) > 4:
         also += f" and {len(missing) - 4} more"
@@ -69,5 +71,5 @@ def require_streams(reader: EpisodeReader, schema: RigSchema, names: Iterable[st
         "streams `optional: true`",
         episode=reader.episode_id,
         stream=first.key,
-        file=getattr(reader, "root", None),
+        file=file,
     )
