@@ -41,6 +41,8 @@ _ICD_DIRS = (Path("/usr/share/vulkan/icd.d"), Path("/etc/vulkan/icd.d"))
 MAX_MAD = 18.0
 #: Panels are grabbed at one instant while the viewer plays: their frames are that close.
 MAX_FRAME_SPREAD = 12
+#: Source frames within this of a panel's best difference are equally good matches for it.
+TIE_MAD = 0.5
 
 
 @pytest.fixture(scope="module")
@@ -189,7 +191,7 @@ def _assert_videos_play(shot: Shot, reader: EpisodeReader, entities: list[str]) 
     streams = [s.name for s in reader.streams() if s.kind is not StreamKind.TABLE and s.name in shown]
     assert len(streams) == len(entities), f"source videos {streams} for panels {entities}"
     matched = {name: _best_match(shot.image, boxes, reader, name) for name in streams}
-    for name, (mad, box, frame) in matched.items():
+    for name, (mad, box, frame, _, _) in matched.items():
         y0, y1, x0, x1 = boxes[box]
         panel = shot.image[y0:y1, x0:x1].astype(np.float64)
         assert panel.std() > 12, f"{name}: its panel is flat (std {panel.std():.1f}); see {shot.path}"
@@ -197,18 +199,22 @@ def _assert_videos_play(shot: Shot, reader: EpisodeReader, entities: list[str]) 
             f"{name}: the panel at x={x0}-{x1}, y={y0}-{y1} differs from every source frame "
             f"(best: frame {frame}, mean abs difference {mad:.1f}); see {shot.path}"
         )
-    assert len({box for _, box, _ in matched.values()}) == len(matched), "two videos matched one panel"
-    frames = [frame for _, _, frame in matched.values()]
-    assert max(frames) - min(frames) <= MAX_FRAME_SPREAD, (
-        f"panels show frames {dict(zip(matched, frames, strict=True))} at one instant; see {shot.path}"
+    assert len({m[1] for m in matched.values()}) == len(matched), "two videos matched one panel"
+    # one instant must fit every panel: the latest first-possible frame is close to the
+    # earliest last-possible one
+    spans = {name: (m[3], m[4]) for name, m in matched.items()}
+    assert max(lo for lo, _ in spans.values()) - min(hi for _, hi in spans.values()) <= MAX_FRAME_SPREAD, (
+        f"panels show frames {spans} (first..last equally good match) at one instant; see {shot.path}"
     )
 
 
 def _best_match(
     image: np.ndarray, boxes: list[tuple[int, int, int, int]], reader: EpisodeReader, stream: str
-) -> tuple[float, int, int]:
-    """``(mean abs difference, box, frame)`` of the source frame and panel that agree best."""
-    best = (float("inf"), -1, -1)
+) -> tuple[float, int, int, int, int]:
+    """``(mean abs difference, box, frame, first, last)`` of the source frame and panel that agree
+    best; ``first..last`` spans the frames the panel cannot be told apart from (within
+    ``TIE_MAD`` of the best), since a tactile gel at rest looks the same for seconds."""
+    scores: dict[int, list[tuple[int, float]]] = {}
     crops: list[np.ndarray | None] = [None] * len(boxes)
     for frame in reader.iter_frames(stream):
         h, w = frame.image.shape[:2]
@@ -220,10 +226,13 @@ def _best_match(
             if crop is None or crop.shape[:2] != (h, w):
                 crop = cv2.resize(image[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_AREA).astype(np.int16)
                 crops[i] = crop
-            mad = float(np.abs(crop - source).mean())
-            if mad < best[0]:
-                best = (mad, i, frame.index)
-    return best
+            scores.setdefault(i, []).append((frame.index, float(np.abs(crop - source).mean())))
+    if not scores:
+        return (float("inf"), -1, -1, -1, -1)
+    box = min(scores, key=lambda i: min(m for _, m in scores[i]))
+    frame, mad = min(scores[box], key=lambda fm: fm[1])
+    ties = [f for f, m in scores[box] if m <= mad + TIE_MAD]
+    return (mad, box, frame, min(ties), max(ties))
 
 
 def _phase_rows(image: np.ndarray) -> dict[str, list[tuple[int, int]]]:
