@@ -25,7 +25,7 @@ echo "== 6/6 train: TacPAC Stage 1 / Stage 2 samples from the dataset"
 echo
 echo "demo outputs:"
 echo "  raw session:  $OUT/raw (ground truth: $OUT/raw/ground_truth.json); as MCAP: $OUT/raw-mcap-protobuf"
-echo "  dataset:      $OUT/dataset (LeRobot v3.0; canvas layout in $OUT/dataset/meta/tacdata.json)"
+echo "  dataset:      $OUT/dataset (LeRobot v3.0; canvas layout and schema in the feature entries of $OUT/dataset/meta/info.json)"
 echo "  Q2 analysis:  $OUT/phases (report.md, summary.json, episodes.parquet, frames.parquet, figures)"
 echo "  rerun:        $OUT/view_raw_ep0.rrd, $OUT/view_dataset_ep1.rrd"
 echo "                open with: $BIN/tacdata open $OUT/view_raw_ep0.rrd (the viewer with its ffmpeg)"
