@@ -46,18 +46,13 @@ class EpisodeProvenance:
 
     def columns(self) -> dict[str, str]:
         """The episode-metadata columns that store it (strings: one parquet type per column)."""
-        rest = {
-            "task": self.task,
-            "files": self.files,
-            "alignment": self.alignment,
-            "video_modes": self.video_modes,
-            "warnings": self.warnings,
-            "tacdata_version": self.tacdata_version,
-        }
+        # id and hash have columns of their own; the rest is one JSON column
+        rest = self.to_dict()
+        del rest["source_id"], rest["source_hash"]
         return {
             SOURCE_ID_COLUMN: self.source_id,
             SOURCE_HASH_COLUMN: self.source_hash,
-            PROVENANCE_COLUMN: json.dumps({"source_root": self.source_root, **rest}, default=str),
+            PROVENANCE_COLUMN: json.dumps(rest, default=str),
         }
 
     @classmethod
