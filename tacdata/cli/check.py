@@ -19,7 +19,10 @@ def check(
         bool, typer.Option(help="Also open it with LeRobotDataset and decode boundaries.")
     ] = True,
 ) -> None:
-    """Check counts, timestamps, decoded frames, stats and canvas layout (exit 0 ok, 1 not, 2 no dataset).
+    """Check counts, timestamps, decoded frames, stats and canvas layout.
+
+    Exit 0: no error found; 1: errors found; 2: no dataset tacdata reads (missing folder, no
+    LeRobot metadata, or LeRobot v2.x, which the report names LeRobot's converter for).
 
     Example: tacdata check datasets/plug
     """
@@ -36,6 +39,8 @@ def check(
         fail(exc)
     report = check_dataset(dataset, decode=not fast, load=load)
     typer.echo(json.dumps(report.to_dict(), indent=1) if as_json else report.to_text())
+    if report.convertible:
+        raise typer.Exit(EXIT_USAGE)
     if not report.ok:
         raise typer.Exit(EXIT_FAILED)
 

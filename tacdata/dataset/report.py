@@ -53,6 +53,15 @@ class CheckReport:
         return not self.errors
 
     @property
+    def convertible(self) -> bool:
+        """The folder is an older LeRobot format (v2.x) that LeRobot's converter must bring to v3.0.
+
+        Such a folder is no dataset tacdata reads: bad input, which the CLI exits 2 for, as every
+        other command does on it. The report still lists what the conversion would miss.
+        """
+        return any(f.check == "version" for f in self.errors)
+
+    @property
     def errors(self) -> list[Finding]:
         return [f for f in self.findings if f.level is Level.ERROR]
 

@@ -121,8 +121,9 @@ def test_check_real_v21_dataset(external: Path) -> None:
     assert "this is LeRobot v2.1; lerobot 0.4.4 reads only v3.0: convert it with LeRobot's converter" in text
     assert "convert_dataset_v21_to_v30 --repo-id=lerobot-v21-unitree-g1 --root=" in text
     assert "data files missing for 99 of 100 listed episodes (present: 1" in text
+    assert report.convertible
     result = runner.invoke(app, ["check", str(external / "lerobot-v21-unitree-g1")])
-    assert result.exit_code == 1
+    assert result.exit_code == 2  # no dataset tacdata reads, as info/view/phases/train say
 
 
 @pytest.mark.external
