@@ -70,6 +70,11 @@ def _section(**fields: Field) -> dict[str, Field]:
     return dict(fields)
 
 
+def _optional_named_map(entry: dict[str, Field], doc: str) -> Field:
+    """A map of named entries (LeRobot-safe names) that may be absent or empty."""
+    return Field("map", default={}, empty=True, names=True, item=Field("obj", sub=entry), doc=doc)
+
+
 _COLUMN = _section(
     column=Field("str", required=True, doc="Column name in the source table."),
     stream=Field("str", doc="Stream of the column (defaults to the feature's stream)."),
@@ -189,14 +194,7 @@ RIG: dict[str, Field] = _section(
         doc="Alignment policy of camera frames onto control ticks.",
     ),
     streams=Field("map", required=True, names=True, item=Field("obj", sub=_STREAM), doc="Streams by name."),
-    features=Field(
-        "map",
-        default={},
-        empty=True,
-        names=True,
-        item=Field("obj", sub=_FEATURE),
-        doc="LeRobot numeric features (none: a dataset of videos only).",
-    ),
+    features=_optional_named_map(_FEATURE, "LeRobot numeric features (none: a dataset of videos only)."),
     gripper=Field(
         "obj",
         sub=_section(
@@ -209,14 +207,7 @@ RIG: dict[str, Field] = _section(
         ),
         doc="Measured gripper width (phase segmentation).",
     ),
-    views=Field(
-        "map",
-        default={},
-        empty=True,
-        names=True,
-        item=Field("obj", sub=_VIEW),
-        doc="Camera views by name (none: a numeric-only dataset).",
-    ),
+    views=_optional_named_map(_VIEW, "Camera views by name (none: a numeric-only dataset)."),
     canvas=Field(
         "obj",
         sub=_section(
