@@ -11,11 +11,11 @@ Everything here is pure numpy on integer nanoseconds: no decoding, no files.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from tacdata.dataset.alignment_report import StreamReport
 from tacdata.errors import AlignmentError
 
 __all__ = ["StreamAlignment", "align_frames", "check_monotonic", "fixed_grid", "match_rows"]
@@ -55,13 +55,19 @@ class StreamAlignment:
         n = len(self.source_index)
         return self.frames == n and bool(np.array_equal(self.source_index, np.arange(n)))
 
-    def report(self) -> dict[str, Any]:
-        """The alignment summary as a JSON-ready dict (no per-tick arrays)."""
-        data = asdict(self)
-        data.pop("source_index")
-        data["warnings"] = list(self.warnings)
-        data["max_offset_ms"] = round(float(self.max_offset_ms), 3)
-        return data
+    def report(self) -> StreamReport:
+        """The alignment summary stored with the episode's provenance (no per-tick arrays)."""
+        return StreamReport(
+            stream=self.stream,
+            frames=int(self.frames),
+            matched=int(self.matched),
+            held=int(self.held),
+            dropped=int(self.dropped),
+            max_offset_ms=round(float(self.max_offset_ms), 3),
+            max_hold_run=int(self.max_hold_run),
+            method=self.method,
+            warnings=tuple(self.warnings),
+        )
 
 
 def fixed_grid(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:

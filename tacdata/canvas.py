@@ -17,12 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from tacdata.dataset.format import LEGACY_META_FILE
 from tacdata.errors import SchemaError
 from tacdata.video.scale import resize_image
 
 __all__ = [
-    "META_FILE",
     "SEAM_ALIGN",
     "CanvasLayout",
     "Fit",
@@ -35,9 +33,6 @@ __all__ = [
     "scaled_size",
 ]
 
-#: Deprecated alias of :data:`tacdata.dataset.format.LEGACY_META_FILE` (read datasets through
-#: :class:`tacdata.dataset.TacdataDataset`).
-META_FILE = LEGACY_META_FILE
 #: Upstream encodes visual and tactile parts in separate VAE passes split at the seam, which
 #: must sit on a 32-pixel boundary (VAE stride 16 x DiT patch 2).
 SEAM_ALIGN = 32

@@ -91,6 +91,7 @@ def _register_optional() -> None:
     commands += ("audit",)  # `tacdata audit`: the Q2 diagnostic plus the tactile data audit
     commands += ("export",)  # `tacdata export DATASET --to lerobot-v2.1`: for upstream TacPAC's scripts
     commands += ("torchcodec",)  # `tacdata torchcodec`: LeRobot's default decoder on PyAV's FFmpeg
+    commands += ("provenance",)  # `tacdata restore-provenance`: after LeRobot's delete_episodes/split
     for name in commands:
         try:
             module = importlib.import_module(f"tacdata.cli.{name}")

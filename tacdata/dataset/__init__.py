@@ -13,16 +13,19 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from tacdata.dataset.alignment_report import AlignmentReport
     from tacdata.dataset.check import check_dataset
     from tacdata.dataset.features import TactileMode, VideoFeature, VideoKind
     from tacdata.dataset.info import dataset_info, format_info
     from tacdata.dataset.meta import DatasetMeta, read_meta
-    from tacdata.dataset.provenance import EpisodeProvenance
+    from tacdata.dataset.provenance import EpisodeProvenance, ProvenanceLoss, SourceFile
     from tacdata.dataset.reader import Episode, TacdataDataset
     from tacdata.dataset.report import CheckReport, Finding, Level
+    from tacdata.dataset.restore import RestoreResult, restore_provenance
     from tacdata.dataset.writer import NewEpisode, TacdataWriter
 
 __all__ = [
+    "AlignmentReport",
     "CheckReport",
     "DatasetMeta",
     "Episode",
@@ -30,6 +33,9 @@ __all__ = [
     "Finding",
     "Level",
     "NewEpisode",
+    "ProvenanceLoss",
+    "RestoreResult",
+    "SourceFile",
     "TacdataDataset",
     "TacdataWriter",
     "TactileMode",
@@ -39,9 +45,11 @@ __all__ = [
     "dataset_info",
     "format_info",
     "read_meta",
+    "restore_provenance",
 ]
 
 _WHERE = {
+    "AlignmentReport": "alignment_report",
     "CheckReport": "report",
     "DatasetMeta": "meta",
     "Episode": "reader",
@@ -49,6 +57,9 @@ _WHERE = {
     "Finding": "report",
     "Level": "report",
     "NewEpisode": "writer",
+    "ProvenanceLoss": "provenance",
+    "RestoreResult": "restore",
+    "SourceFile": "provenance",
     "TacdataDataset": "reader",
     "TacdataWriter": "writer",
     "TactileMode": "features",
@@ -58,6 +69,7 @@ _WHERE = {
     "dataset_info": "info",
     "format_info": "info",
     "read_meta": "meta",
+    "restore_provenance": "restore",
 }
 
 

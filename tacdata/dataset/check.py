@@ -508,30 +508,11 @@ def _check_canvas(dataset: TacdataDataset, report: CheckReport) -> None:
 
 def _check_provenance(dataset: TacdataDataset, report: CheckReport) -> None:
     try:
-        missing = dataset.missing_provenance()
+        loss = dataset.provenance_loss()
     except DatasetError:
         return  # no episodes: reported by the counts check
-    if missing:
-        report.warn(
-            "provenance",
-            f"{len(missing)} of {len(dataset.episodes)} episodes have no provenance (source id, hash, "
-            f"alignment report; episodes {_ranges(missing)}): a LeRobot edit (delete_episodes, split) "
-            "rebuilt meta/episodes without tacdata's columns; layout and video descriptions are intact",
-        )
-
-
-def _ranges(indices: list[int]) -> str:
-    """``0-3, 7, 9-10``: episode indices as compact ranges."""
-    parts: list[str] = []
-    start = prev = indices[0]
-    for i in [*indices[1:], None]:
-        if i is not None and i == prev + 1:
-            prev = i
-            continue
-        parts.append(f"{start}-{prev}" if prev > start else f"{start}")
-        if i is not None:
-            start = prev = i
-    return ", ".join(parts)
+    if loss is not None:
+        report.warn("provenance", loss.message())
 
 
 def _check_load(meta: DatasetMeta, report: CheckReport, repo_id: str) -> None:

@@ -11,7 +11,8 @@ top level, copy its ``features`` entries verbatim and drop unknown files. So:
   there;
 - per-episode provenance sits in columns of ``meta/episodes`` (:data:`PROVENANCE_COLUMN`, ...),
   which ``remove_feature`` and ``aggregate_datasets`` copy and ``delete_episodes`` / ``split``
-  drop (:class:`~tacdata.dataset.reader.TacdataDataset` then says what was lost).
+  drop (:meth:`~tacdata.dataset.reader.TacdataDataset.provenance_loss` then says what was lost and
+  :func:`~tacdata.dataset.restore.restore_provenance` writes it back from the original).
 
 Datasets written by tacdata before this format kept all of it in ``meta/tacdata.json``
 (:data:`LEGACY_META_FILE`); they are still read.

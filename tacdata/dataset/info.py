@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from tacdata.dataset.provenance import EpisodeProvenance
+from tacdata.dataset.provenance import EpisodeProvenance, ProvenanceLoss, episode_ranges
 from tacdata.dataset.reader import TacdataDataset
 
 __all__ = ["dataset_info", "format_info"]
@@ -40,28 +40,44 @@ def dataset_info(root: Path) -> dict[str, Any]:
         info["canvas_key"] = dataset.canvas_key
         info["video_features"] = {k: v.describe() for k, v in dataset.videos.items()}
         info["schema"] = schema.name if schema is not None else None
+        loss = dataset.provenance_loss()
         per_episode = []
         for ep in dataset.episodes:
             prov = dataset.provenance(ep)
-            per_episode.append(_episode_summary(ep.index, ep.length, prov))
+            per_episode.append(_episode_summary(ep.index, ep.length, prov, task=ep.task, loss=loss))
         info["per_episode"] = per_episode
+        info["provenance_lost"] = (
+            {"episodes": list(loss.episodes), "fields": list(loss.lost), "kept": list(loss.kept)}
+            if loss is not None
+            else None
+        )
         versions = [p["tacdata_version"] for p in per_episode if p.get("tacdata_version")]
         info["tacdata_version"] = versions[-1] if versions else None
     return info
 
 
-def _episode_summary(index: int, length: int, prov: EpisodeProvenance | None) -> dict[str, Any]:
-    if prov is None:
-        return {"episode_index": index, "length": length, "source_id": None, "provenance": False}
-    streams = prov.alignment.get("streams") or {}
+def _episode_summary(
+    index: int, length: int, prov: EpisodeProvenance | None, *, task: str, loss: ProvenanceLoss | None
+) -> dict[str, Any]:
+    if prov is None:  # lost in a LeRobot edit: say which fields, keep what LeRobot still has
+        lost = list(loss.lost) if loss is not None else []
+        return {
+            "episode_index": index,
+            "length": length,
+            "source_id": None,
+            "task": task,
+            "provenance": False,
+            "provenance_lost": lost,
+        }
+    streams = prov.alignment.streams.values()
     return {
         "episode_index": index,
         "source_id": prov.source_id,
         "length": length,
         "task": prov.task,
-        "held": sum(int(s.get("held") or 0) for s in streams.values()),
-        "dropped": sum(int(s.get("dropped") or 0) for s in streams.values()),
-        "max_offset_ms": max((float(s.get("max_offset_ms") or 0) for s in streams.values()), default=0.0),
+        "held": sum(s.held for s in streams),
+        "dropped": sum(s.dropped for s in streams),
+        "max_offset_ms": max((s.max_offset_ms for s in streams), default=0.0),
         "warnings": len(prov.warnings),
         "tacdata_version": prov.tacdata_version,
         "provenance": True,
@@ -103,11 +119,17 @@ def format_info(info: dict[str, Any]) -> str:
         lines.append("alignment (per episode: held / dropped frames over all streams, max offset)")
         for e in info["per_episode"]:
             if not e["provenance"]:
-                lines.append(f"  {e['episode_index']:>4}  {e['length']} frames  (provenance not kept)")
+                lines.append(f"  {e['episode_index']:>4}  {e['length']} frames  (provenance lost)")
                 continue
             lines.append(
                 f"  {e['episode_index']:>4}  {e['source_id']}  {e['length']} frames  held {e['held']}  "
                 f"dropped {e['dropped']}  max {e['max_offset_ms']:.1f} ms"
                 + (f"  ({e['warnings']} warnings)" if e["warnings"] else "")
             )
+    lost = info.get("provenance_lost")
+    if lost:
+        lines.append(
+            f"provenance lost for episodes {episode_ranges(lost['episodes'])}: {', '.join(lost['fields'])} "
+            f"(kept: {', '.join(lost['kept'])}); restore: tacdata restore-provenance DATASET --from ORIGINAL"
+        )
     return "\n".join(lines)

@@ -27,7 +27,7 @@ from tacdata.dataset.format import (
     convert_command,
 )
 from tacdata.dataset.meta import DatasetMeta, read_meta
-from tacdata.dataset.provenance import EpisodeProvenance
+from tacdata.dataset.provenance import EpisodeProvenance, ProvenanceLoss
 from tacdata.errors import DatasetError, TacdataError
 from tacdata.schema import RigSchema, schema_from_dict
 from tacdata.video.segment import VideoSegment, video_segment
@@ -261,8 +261,8 @@ class TacdataDataset:
     def _legacy(self) -> dict[str, Any]:
         """``meta/tacdata.json`` of a dataset written before the format moved into info.json.
 
-        Ignored when the features carry tacdata's entries: the file is then a derived mirror
-        that may be stale (copied along by hand after a LeRobot edit).
+        Ignored when the features carry tacdata's entries: the file is then a stale leftover of
+        an older tacdata (earlier versions wrote it as a mirror; none is written now).
         """
         return {} if self._has_entries() else (self._meta.tacdata or {})
 
@@ -365,7 +365,8 @@ class TacdataDataset:
         """Where the episode came from, or ``None`` when that was not kept.
 
         LeRobot's ``delete_episodes`` and ``split`` rebuild ``meta/episodes`` without tacdata's
-        columns; :meth:`missing_provenance` lists the episodes that lost it.
+        columns; :meth:`provenance_loss` says which episodes lost it and
+        :func:`~tacdata.dataset.restore.restore_provenance` writes it back from the original.
         """
         found = EpisodeProvenance.from_columns(episode.row)
         if found is not None:
@@ -380,6 +381,11 @@ class TacdataDataset:
         if not self.is_tacdata:
             return []
         return [e.index for e in self.episodes if self.provenance(e) is None]
+
+    def provenance_loss(self) -> ProvenanceLoss | None:
+        """Which episodes lost their provenance and which fields of it (``None``: none lost)."""
+        missing = self.missing_provenance()
+        return ProvenanceLoss.of(missing, total=len(self.episodes)) if missing else None
 
     def source_hashes(self) -> set[str]:
         """Source hashes of every episode whose provenance is kept."""

@@ -93,7 +93,7 @@ def _first_difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any] | None:
 
 
 def _plain(value: Any) -> Any:
-    """JSON's view of a value (tuples become lists), as ``meta/tacdata.json`` stores it."""
+    """JSON's view of a value (tuples become lists), as ``meta/info.json`` stores it."""
     return json.loads(json.dumps(value, default=str))
 
 

@@ -22,6 +22,8 @@ import numpy as np
 
 from tacdata.align import StreamAlignment, align_frames
 from tacdata.canvas import compose
+from tacdata.dataset.alignment_report import AlignmentReport, ClockReport
+from tacdata.dataset.provenance import SourceFile
 from tacdata.errors import SourceError, TacdataError
 from tacdata.faults import fault_point
 from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
@@ -70,12 +72,12 @@ class StagedEpisode:
     source_id: str
     source_root: str
     source_hash: str
-    files: list[dict[str, Any]]
+    files: list[SourceFile]
     task: str
     length: int
     features: dict[str, np.ndarray] = field(repr=False)
     videos: dict[str, StagedVideo]
-    alignment: dict[str, Any]
+    alignment: AlignmentReport
     warnings: list[str]
     folder: Path
     timings: dict[str, float] = field(default_factory=dict)
@@ -149,7 +151,7 @@ def stage_episode(
     folder: Path,
     *,
     source_hash: str,
-    files: list[dict[str, Any]],
+    files: list[SourceFile],
     on_frames: Callable[[int], None] | None = None,
 ) -> StagedEpisode:
     """Read, align, tile and encode one episode into ``folder`` and return what was staged.
@@ -174,7 +176,7 @@ def _stage(
     options: IngestOptions,
     folder: Path,
     source_hash: str,
-    files: list[dict[str, Any]],
+    files: list[SourceFile],
     on_frames: Callable[[int], None] | None,
 ) -> StagedEpisode:
     episode = reader.episode_id
@@ -244,16 +246,16 @@ def _stage(
         length=n,
         features=numeric.features,
         videos=videos,
-        alignment={
-            "clock": {
-                "stream": numeric.clock.stream,
-                "ticks": n,
-                "tolerance_ms": numeric.clock.tolerance_ns / 1e6,
-                "timestamps": numeric.clock.times_ns is not None,
-            },
-            "tables": numeric.reports,
-            "streams": {a.stream: a.report() for a in aligned.values()},
-        },
+        alignment=AlignmentReport(
+            clock=ClockReport(
+                stream=numeric.clock.stream,
+                ticks=n,
+                tolerance_ms=numeric.clock.tolerance_ns / 1e6,
+                timestamps=numeric.clock.times_ns is not None,
+            ),
+            tables=numeric.reports,
+            streams={a.stream: a.report() for a in aligned.values()},
+        ),
         warnings=warnings,
         folder=folder,
         timings={k: round(v, 4) for k, v in timings.items()},

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from tacdata.align import check_monotonic, fixed_grid, match_rows
+from tacdata.dataset.alignment_report import TableReport
 from tacdata.errors import AlignmentError, SourceError
 from tacdata.schema import RigSchema, StreamSpec
 from tacdata.sources.base import EpisodeReader, StreamKind, Table
@@ -36,7 +36,7 @@ class NumericEpisode:
 
     clock: Clock
     features: dict[str, np.ndarray]
-    reports: dict[str, dict[str, Any]]
+    reports: dict[str, TableReport]
 
 
 def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
@@ -55,7 +55,7 @@ def read_numeric(reader: EpisodeReader, schema: RigSchema) -> NumericEpisode:
     tables = {name: _read_table(reader, schema.stream(name)) for name in sorted(needed)}
     clock = _clock(schema, tables, episode, reader)
     rows: dict[str, np.ndarray] = {}
-    reports: dict[str, dict[str, Any]] = {}
+    reports: dict[str, TableReport] = {}
     for name, table in tables.items():
         rows[name], reports[name] = _rows_for_clock(name, table, clock, schema, episode)
     features: dict[str, np.ndarray] = {}
@@ -150,13 +150,13 @@ def _camera_clock(stream: StreamSpec, reader: EpisodeReader, tol: int, episode: 
 
 def _rows_for_clock(
     name: str, table: Table, clock: Clock, schema: RigSchema, episode: str
-) -> tuple[np.ndarray, dict[str, Any]]:
+) -> tuple[np.ndarray, TableReport]:
     n = clock.n
     if clock.grid and clock.times_ns is not None and table.time_ns is not None:
         rows = match_rows(
             clock.times_ns, table.time_ns, tolerance_ns=clock.tolerance_ns, stream=table.name, episode=episode
         )
-        return rows, {"rows": len(table), "method": "timestamps"}
+        return rows, TableReport(rows=len(table), method="timestamps")
     if len(table) != n:
         raise SourceError(
             f"row counts disagree: {table.name} has {len(table)} rows but the clock stream "
@@ -165,7 +165,7 @@ def _rows_for_clock(
             stream=table.name,
             file=table.path,
         )
-    report: dict[str, Any] = {"rows": len(table), "method": "index"}
+    offset_ms = None
     if table.time_ns is not None and clock.times_ns is not None:
         check_monotonic(table.time_ns, stream=table.name, episode=episode)
         off = np.abs(table.time_ns - clock.times_ns)
@@ -178,8 +178,8 @@ def _rows_for_clock(
                 stream=table.name,
                 time_s=(int(clock.times_ns[worst]) - int(clock.times_ns[0])) / 1e9,
             )
-        report["max_offset_ms"] = round(float(off[worst]) / 1e6, 3)
-    return np.arange(n), report
+        offset_ms = round(float(off[worst]) / 1e6, 3)
+    return np.arange(n), TableReport(rows=len(table), method="index", max_offset_ms=offset_ms)
 
 
 def _read_table(reader: EpisodeReader, stream: StreamSpec) -> Table:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Any
 
+from tacdata.dataset.provenance import SourceFile
 from tacdata.errors import SourceError
 from tacdata.sources.base import EpisodeReader
 
@@ -23,8 +23,8 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def source_provenance(reader: EpisodeReader) -> tuple[str, list[dict[str, Any]]]:
-    """The episode's source hash and ``[{"path", "size", "sha256"}]`` of its files.
+def source_provenance(reader: EpisodeReader) -> tuple[str, list[SourceFile]]:
+    """The episode's source hash and the path, size and SHA-256 of each of its files.
 
     The hash covers the episode's own name (last part of its id: several episodes may share
     one MCAP file), each file's path relative to the episode root, size and content, so the
@@ -32,7 +32,7 @@ def source_provenance(reader: EpisodeReader) -> tuple[str, list[dict[str, Any]]]
     """
     root = Path(reader.root)
     base = root if root.is_dir() else root.parent
-    files: list[dict[str, Any]] = []
+    files: list[SourceFile] = []
     episode_hash = hashlib.sha256(f"episode:{Path(reader.episode_id).name}\n".encode())
     for path in sorted(reader.source_files()):
         try:
@@ -46,6 +46,6 @@ def source_provenance(reader: EpisodeReader) -> tuple[str, list[dict[str, Any]]]
             rel = path.relative_to(base).as_posix()
         except ValueError:
             rel = path.as_posix()
-        files.append({"path": rel, "size": size, "sha256": digest})
+        files.append(SourceFile(path=rel, size=size, sha256=digest))
         episode_hash.update(f"{rel}\0{size}\0{digest}\n".encode())
     return episode_hash.hexdigest(), files

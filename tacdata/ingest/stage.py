@@ -12,8 +12,8 @@ import shutil
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from tacdata.dataset.provenance import SourceFile
 from tacdata.errors import TacdataError
 from tacdata.executor.progress import Cancelled, report
 from tacdata.ingest.episode import StagedEpisode, stage_episode
@@ -40,7 +40,7 @@ class StageJob:
     order: int
     reader: EpisodeReader
     source_hash: str
-    files: list[dict[str, Any]]
+    files: list[SourceFile]
     folder: Path
 
 

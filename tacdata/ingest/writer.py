@@ -17,7 +17,6 @@ import numpy as np
 
 import tacdata
 from tacdata.dataset.format import BOOKKEEPING_FEATURES
-from tacdata.dataset.legacy import write_legacy_meta
 from tacdata.dataset.provenance import EpisodeProvenance
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.writer import NewEpisode, TacdataWriter, dataset_features
@@ -146,10 +145,9 @@ class DatasetWriter:
         return filled
 
     def finalize(self) -> None:
-        """Close LeRobot's writers (parquet footers) and refresh the ``meta/tacdata.json`` mirror."""
+        """Close LeRobot's writers (parquet footers)."""
         if self._writer is not None:
             self._writer.finalize()
-            write_legacy_meta(self.root)
 
     @property
     def episodes(self) -> int:

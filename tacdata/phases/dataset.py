@@ -30,8 +30,6 @@ from tacdata.video.segment import VideoSegment
 
 __all__ = ["DatasetEpisode", "is_dataset", "plan_dataset"]
 
-#: tacdata's legacy metadata mirror (only write-back still touches it, until the format owner
-#: gives its entries a place).
 #: Warn when keyframes at this GOP would drop more than this fraction of candidate frames.
 MAX_EXPECTED_DROP = 0.10
 #: Columns LeRobot adds to every dataset; never analysed as signals.

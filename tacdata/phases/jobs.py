@@ -84,7 +84,8 @@ class Plan:
 @dataclass(frozen=True)
 class DatasetRigOptions:
     """Where the diagnostic finds the gripper and tactile views of a LeRobot dataset that was
-    not written by tacdata (no ``meta/tacdata.json``), or overrides what that file says.
+    not written by tacdata (no canvas layout in ``meta/info.json``), or overrides what the stored
+    layout says.
 
     Attributes:
         gripper: ``FEATURE`` or ``FEATURE:NAME`` of the gripper width (``observation.state:gripper``);

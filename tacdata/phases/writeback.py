@@ -169,7 +169,7 @@ def _feature(dtype: str, entry: dict[str, object]) -> dict[str, object]:
 
 
 def _carry_extra_meta(root: Path, tmp: Path) -> None:
-    """Copy the files of ``meta/`` LeRobot's tool did not write (the tacdata.json mirror) into the copy."""
+    """Copy the files of ``meta/`` LeRobot's tool did not write (an older dataset's ``tacdata.json``)."""
     for item in (root / "meta").iterdir():
         target = tmp / "meta" / item.name
         if not target.exists():

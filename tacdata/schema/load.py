@@ -76,7 +76,7 @@ def _from_text(text: str, *, file: Path) -> RigSchema:
 
 
 def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
-    """Validate a parsed schema document (e.g. ``meta/tacdata.json``'s ``schema``)."""
+    """Validate a parsed schema document (e.g. the ``schema`` entry stored in ``meta/info.json``)."""
     doc = check(data, file=file)
     streams = {
         name: StreamSpec(

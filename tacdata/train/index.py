@@ -52,7 +52,7 @@ class DatasetIndex:
         tasks: Task index to instruction text.
         episodes: Episode index to its info.
         features: LeRobot feature dicts (``info.json``).
-        layout: Canvas layout, or ``None`` for a dataset without ``meta/tacdata.json``.
+        layout: Canvas layout, or ``None`` for a dataset tacdata did not write.
         canvas_key: The canvas video feature.
         videos: Video features and what each shows.
         state_key: Feature holding the state.

@@ -72,7 +72,7 @@ class Stage2Dataset(Stage1Dataset):
             raise DatasetError(f"clip={clip!r} must be 'full' or 'current'")
         if not self._tactile_tiles() and self.tactile_source == "canvas":
             raise DatasetError(
-                "the canvas layout has no tactile tiles (or the dataset has no meta/tacdata.json); "
+                "the canvas layout has no tactile tiles (or the dataset stores no canvas layout); "
                 "pass tactile_keys=",
                 file=self.index.root,
             )

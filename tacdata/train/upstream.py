@@ -71,7 +71,7 @@ def to_upstream(
         tactile = [False]
     elif views == "tiles":
         if not sample.get("layout"):
-            raise DatasetError("the sample has no canvas layout (meta/tacdata.json); use views='canvas'")
+            raise DatasetError("the sample has no canvas layout (meta/info.json); use views='canvas'")
         layout = _layout(sample["layout"])
         maps = sample.get("tactile")  # [T, V_tac, 3, h, w]
         images, keys, tactile = [], [], []

@@ -17,6 +17,8 @@ from typer.testing import CliRunner
 
 from tacdata.cli.main import app
 from tacdata.dataset import TacdataDataset, VideoKind, check_dataset
+from tacdata.dataset.restore import restore_provenance
+from tacdata.errors import DatasetError
 from tacdata.ingest import IngestResult
 
 runner = CliRunner()
@@ -81,7 +83,6 @@ def test_layout_and_descriptions_survive_every_operation_and_check_passes(
         "aggregated": [*lengths, lengths[0], lengths[2]],
     }
     for name, root in edited.items():
-        assert not (root / "meta" / "tacdata.json").exists(), name  # LeRobot's tools do not copy it
         ds = TacdataDataset.open(root)
         assert ds.is_tacdata and ds.canvas_key == original.canvas_key, name
         assert ds.require_layout() == original.require_layout(), name
@@ -97,25 +98,76 @@ def test_layout_and_descriptions_survive_every_operation_and_check_passes(
     )
 
 
-def test_provenance_kept_where_lerobot_copies_episode_columns_and_named_where_lost(
-    full_dataset: tuple[Path, IngestResult], edited: dict[str, Path]
+#: Per operation, the source episode of each resulting episode (``full_dataset``'s indices).
+ORIGIN = {
+    "deleted": [0, 2],
+    "split": [0, 1],
+    "merged": [2, 0, 1],
+    "removed": [0, 1, 2],
+    "aggregated": [0, 1, 2, 0, 2],
+}
+#: Per operation, the resulting episodes whose provenance LeRobot carries (it copies the
+#: episode-metadata columns); the others lost it (delete_episodes and split rebuild them).
+CARRIED = {"deleted": [], "split": [], "merged": [], "removed": [0, 1, 2], "aggregated": [0, 1, 2]}
+
+
+def _provenance(ds: TacdataDataset) -> list[dict[str, object] | None]:
+    return [p.to_dict() if p is not None else None for p in map(ds.provenance, ds.episodes)]
+
+
+def test_each_surviving_episode_keeps_or_is_told_to_have_lost_its_source_provenance(
+    full_dataset: tuple[Path, IngestResult], edited: dict[str, Path], tmp_path: Path
 ) -> None:
     original = TacdataDataset.open(full_dataset[0])
-    ids = [p.source_id for p in map(original.provenance, original.episodes) if p is not None]
-    removed = TacdataDataset.open(edited["removed"])
-    assert [removed.provenance(e).source_id for e in removed.episodes] == ids  # type: ignore[union-attr]
-    aggregated = TacdataDataset.open(edited["aggregated"])
-    kept = [aggregated.provenance(e) for e in aggregated.episodes]
-    assert [p.source_id for p in kept[:3] if p is not None] == ids
-    assert aggregated.missing_provenance() == [3, 4]  # the deleted copy had already lost it
-    deleted = TacdataDataset.open(edited["deleted"])
-    assert deleted.missing_provenance() == [0, 1]
+    source = _provenance(original)
+    assert None not in source
+    for name, root in edited.items():
+        ds = TacdataDataset.open(root)
+        want = [source[i] if k in CARRIED[name] else None for k, i in enumerate(ORIGIN[name])]
+        assert _provenance(ds) == want, name  # carried: exactly its source episode's
+        lost = [k for k in range(len(want)) if k not in CARRIED[name]]
+        loss = ds.provenance_loss()
+        assert (list(loss.episodes) if loss else []) == lost, name
+        warnings = [
+            f for f in check_dataset(root, decode=False, load=False).warnings if f.check == "provenance"
+        ]
+        assert len(warnings) == (1 if lost else 0), name
+        # tacdata rebuilds it from the dataset the edit started from, matching episodes by their rows
+        copy = tmp_path / name
+        shutil.copytree(root, copy)
+        result = restore_provenance(copy, [full_dataset[0]])
+        assert result.restored == {k: (original.root, ORIGIN[name][k]) for k in lost}, name
+        assert not result.unmatched and not result.ambiguous, name
+        assert _provenance(TacdataDataset.open(copy)) == [source[i] for i in ORIGIN[name]], name
+        report = check_dataset(copy, decode=False, load=name == "merged")  # LeRobot still loads it
+        assert report.ok and not [f for f in report.warnings if f.check == "provenance"], report.to_text()
+
+
+def test_check_and_info_name_the_episodes_and_fields_lost_and_the_cli_restores_them(
+    full_dataset: tuple[Path, IngestResult], edited: dict[str, Path], tmp_path: Path
+) -> None:
     report = check_dataset(edited["deleted"], decode=False, load=False)
+    assert report.ok
     (warning,) = [f for f in report.warnings if f.check == "provenance"]
-    assert "2 of 2 episodes have no provenance" in warning.message and "episodes 0-1" in warning.message
+    lost = "source_id, source_root, source_hash, files, alignment, video_modes, warnings, tacdata_version"
+    assert (
+        f"2 of 2 episodes (episodes 0-1) lost their provenance: {lost} (their task is kept" in warning.message
+    )
     info = runner.invoke(app, ["info", str(edited["deleted"]), "--json"])
     assert info.exit_code == 0, info.output
-    assert [e["provenance"] for e in json.loads(info.output)["per_episode"]] == [False, False]
+    summary = json.loads(info.output)
+    assert summary["provenance_lost"] == {"episodes": [0, 1], "fields": lost.split(", "), "kept": ["task"]}
+    task = TacdataDataset.open(full_dataset[0]).episodes[0].task
+    assert [(e["provenance"], e["task"]) for e in summary["per_episode"]] == [(False, task), (False, task)]
+    copy = tmp_path / "deleted"
+    shutil.copytree(edited["deleted"], copy)
+    with pytest.raises(DatasetError, match="no per-episode provenance to give"):
+        restore_provenance(copy, [edited["split"]])
+    run = runner.invoke(app, ["restore-provenance", str(copy), "--from", str(full_dataset[0])])
+    assert run.exit_code == 0 and "restored the provenance of episodes 0-1" in run.output, run.output
+    again = runner.invoke(app, ["restore-provenance", str(copy), "--from", str(full_dataset[0])])
+    assert again.exit_code == 0 and "nothing to restore" in again.output
+    assert json.loads(runner.invoke(app, ["info", str(copy), "--json"]).output)["provenance_lost"] is None
 
 
 def test_phases_view_and_train_run_on_edited_datasets(edited: dict[str, Path], tmp_path: Path) -> None:

@@ -4,12 +4,22 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import shutil
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 
-from tacdata.dataset import TacdataDataset, VideoKind
-from tacdata.dataset.format import FEATURE_ENTRY, INFO_FILE, SOURCE_HASH_COLUMN
+from tacdata.dataset import TacdataDataset, VideoKind, check_dataset
+from tacdata.dataset.format import (
+    EPISODES_DIR,
+    FEATURE_ENTRY,
+    INFO_FILE,
+    LEGACY_META_FILE,
+    PROVENANCE_COLUMN,
+    SOURCE_HASH_COLUMN,
+    SOURCE_ID_COLUMN,
+)
 from tacdata.errors import DatasetError
 from tacdata.ingest import IngestResult
 from tacdata.schema import default_schema
@@ -44,7 +54,7 @@ def test_reads_layout_videos_episodes_segments_and_provenance(
     for e in ds.episodes:
         prov = ds.provenance(e)
         assert prov is not None and prov.source_id == written[e.index]
-        assert len(prov.source_hash) == 64 and prov.files and prov.alignment["streams"]
+        assert len(prov.source_hash) == 64 and prov.files and prov.alignment.streams
     assert ds.missing_provenance() == []
     # the facts sit where LeRobot's tools keep them: feature entries and episode columns
     info = json.loads((out / INFO_FILE).read_text())
@@ -57,6 +67,48 @@ def test_reads_layout_videos_episodes_segments_and_provenance(
 
 
 @pytest.mark.external
+def test_reads_a_dataset_of_older_tacdata_that_kept_everything_in_tacdata_json(
+    full_dataset: tuple[Path, IngestResult], tmp_path: Path
+) -> None:
+    src, _ = full_dataset
+    current = TacdataDataset.open(src)
+    assert not (src / LEGACY_META_FILE).exists()  # ingest writes no second copy of the format
+    # the older layout, built from a current dataset: no entries in info.json, no provenance
+    # columns, everything in meta/tacdata.json
+    old = tmp_path / "older dataset"
+    shutil.copytree(src, old)
+    info = json.loads((old / INFO_FILE).read_text())
+    for feature in info["features"].values():
+        feature.pop(FEATURE_ENTRY, None)
+    (old / INFO_FILE).write_text(json.dumps(info, indent=4))
+    for path in (old / EPISODES_DIR).glob("*/*.parquet"):
+        table = pq.read_table(path)
+        pq.write_table(table.drop_columns([SOURCE_ID_COLUMN, SOURCE_HASH_COLUMN, PROVENANCE_COLUMN]), path)
+    layout, schema = current.require_layout(), current.schema
+    assert schema is not None
+    provenance = [current.provenance(e) for e in current.episodes]
+    document = {
+        "tacdata_version": "0.3.0",
+        "canvas": layout.to_dict(),
+        "canvas_key": current.canvas_key,
+        "video_features": {k: v.describe() for k, v in current.videos.items()},
+        "schema": schema.to_dict(),
+        "episodes": [
+            {"episode_index": e.index, "length": e.length, **p.to_dict()}
+            for e, p in zip(current.episodes, provenance, strict=True)
+            if p is not None
+        ],
+    }
+    (old / LEGACY_META_FILE).write_text(json.dumps(document, indent=1))
+    ds = TacdataDataset.open(old)
+    assert ds.is_tacdata and ds.canvas_key == current.canvas_key
+    assert ds.require_layout() == layout and ds.schema == schema
+    assert ds.videos == current.videos
+    assert [ds.provenance(e) for e in ds.episodes] == provenance and ds.missing_provenance() == []
+    report = check_dataset(old, decode=False, load=False)
+    assert report.ok and not report.warnings, report.to_text()
+
+
 def test_v21_dataset_names_lerobots_converter(external: Path) -> None:
     root = external / "lerobot-v21-unitree-g1"
     with pytest.raises(DatasetError, match=r"this is LeRobot v2\.1;") as err:

@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from tacdata.dataset import TacdataDataset
 from tacdata.executor.ray_cluster import local_cluster_env
 
 local_cluster_env()  # before ray is imported: bind 127.0.0.1 only
@@ -67,8 +68,12 @@ def _rows(root: Path) -> dict[str, np.ndarray]:
 
 
 def _episodes_meta(root: Path) -> list[dict[str, Any]]:
-    eps = json.loads((root / "meta" / "tacdata.json").read_text())["episodes"]
-    return [{k: v for k, v in e.items() if k != "timings"} for e in eps]  # timings: the run's own
+    dataset = TacdataDataset.open(root)
+    out = []
+    for ep in dataset.episodes:
+        prov = dataset.provenance(ep)
+        out.append({"episode_index": ep.index, "length": ep.length, **(prov.to_dict() if prov else {})})
+    return out
 
 
 def assert_same_dataset(ours: Path, theirs: Path, *, layout: bool = True) -> None:

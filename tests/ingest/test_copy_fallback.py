@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
 import polars as pl
 
-from tacdata.dataset import check_dataset
+from tacdata.dataset import TacdataDataset, check_dataset
 from tacdata.ingest import ingest
 from tacdata.schema import default_schema
 from tests.ingest.conftest import FULL
@@ -32,10 +31,11 @@ def test_copy_falls_back_and_mixed_codecs_get_their_own_files(plug_session: Path
     result = ingest(copies, schema=default_schema(), out=out, options=FULL, workers=1)
     assert len(result.written) == 2
     assert any("copy mode not possible (frames do not map 1:1" in w for w in result.warnings)
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    modes = [e["video_modes"]["observation.images.left_wrist_left_tactile"] for e in meta["episodes"]]
+    dataset = TacdataDataset.open(out)
+    provenance = [p for p in map(dataset.provenance, dataset.episodes) if p is not None]
+    modes = [p.video_modes["observation.images.left_wrist_left_tactile"] for p in provenance]
     assert modes == ["copy", "encode"]
-    assert [e["video_modes"]["observation.images.left_wrist_right_tactile"] for e in meta["episodes"]] == [
+    assert [p.video_modes["observation.images.left_wrist_right_tactile"] for p in provenance] == [
         "copy",
         "copy",
     ]

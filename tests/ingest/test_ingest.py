@@ -10,6 +10,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from tacdata.canvas import TileKind, crop_tile, fit_image, load_layout
+from tacdata.dataset import TacdataDataset
 from tacdata.ingest import IngestResult
 from tacdata.schema import default_schema
 from tacdata.sources.folder import FolderEpisode
@@ -68,9 +69,10 @@ def test_canvas_tiles_decode_to_their_sources(
     out, _ = full_dataset
     layout = load_layout(out)
     assert layout.to_dict() == default_schema().canvas_layout.to_dict()
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    ep = meta["episodes"][0]
-    reader = FolderEpisode(Path(ep["source_root"]), root=plug_session)
+    dataset = TacdataDataset.open(out)
+    prov = dataset.provenance(dataset.episode(0))
+    assert prov is not None
+    reader = FolderEpisode(Path(prov.source_root), root=plug_session)
     ds = _load(out)
     frame = ds[0]["observation.images.canvas"].numpy().transpose(1, 2, 0)
     canvas = (frame * 255).round().astype(np.uint8)
@@ -84,9 +86,9 @@ def test_canvas_tiles_decode_to_their_sources(
 
 def test_tactile_copy_keeps_source_bitstream(full_dataset: tuple[Path, IngestResult]) -> None:
     out, _ = full_dataset
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    assert meta["canvas_key"] == "observation.images.canvas"
-    vf = meta["video_features"]
+    dataset = TacdataDataset.open(out)
+    assert dataset.canvas_key == "observation.images.canvas"
+    vf = {k: v.describe() for k, v in dataset.videos.items()}
     assert vf["observation.images.canvas"] == {
         "kind": "canvas",
         "source": "canvas",
@@ -97,10 +99,12 @@ def test_tactile_copy_keeps_source_bitstream(full_dataset: tuple[Path, IngestRes
         "mode": "encode",
     }
     assert vf["observation.images.left_wrist_left_tactile"]["mode"] == "copy"
-    for ep in meta["episodes"]:
-        assert ep["video_modes"]["observation.images.left_wrist_left_tactile"] == "copy"
-        assert {"path", "size", "sha256"} <= set(ep["files"][0])
-        assert ep["alignment"]["streams"]["left_wrist_left_tactile"]["held"] == 0
+    for ep in dataset.episodes:
+        prov = dataset.provenance(ep)
+        assert prov is not None
+        assert prov.video_modes["observation.images.left_wrist_left_tactile"] == "copy"
+        assert prov.files[0].size > 0 and len(prov.files[0].sha256) == 64
+        assert prov.alignment.streams["left_wrist_left_tactile"].held == 0
     video = next((out / "videos" / "observation.images.left_wrist_left_tactile").glob("*/*.mp4"))
     with av.open(str(video)) as c:
         assert c.streams.video[0].codec_context.name == "hevc"
@@ -114,15 +118,17 @@ def test_alignment_report_counts_dropped_frames(
 ) -> None:
     out, _ = full_dataset
     truth = json.loads((plug_session / "ground_truth.json").read_text())["episodes"]
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    for ep in meta["episodes"]:
-        t = truth[ep["source_id"]]
-        for cam, report in ep["alignment"]["streams"].items():
-            assert report["method"] == "timestamps"
-            assert report["matched"] + report["held"] == ep["length"] == t["frames"]
-            assert report["frames"] == t["frames"] - len(t["dropped_frames"][cam])
-            assert report["held"] >= len(t["dropped_frames"][cam]) - report["dropped"]
-            assert report["max_offset_ms"] <= 1000 / 30 / 2
+    dataset = TacdataDataset.open(out)
+    for ep in dataset.episodes:
+        prov = dataset.provenance(ep)
+        assert prov is not None
+        t = truth[prov.source_id]
+        for cam, report in prov.alignment.streams.items():
+            assert report.method == "timestamps"
+            assert report.matched + report.held == ep.length == t["frames"]
+            assert report.frames == t["frames"] - len(t["dropped_frames"][cam])
+            assert report.held >= len(t["dropped_frames"][cam]) - report.dropped
+            assert report.max_offset_ms <= 1000 / 30 / 2
 
 
 def test_rerun_skips_ingested_episodes(full_dataset: tuple[Path, IngestResult], plug_session: Path) -> None:

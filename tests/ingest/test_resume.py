@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -14,7 +13,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from tacdata.dataset import check_dataset
+from tacdata.dataset import TacdataDataset, check_dataset
 from tacdata.ingest import IngestResult, ingest
 from tacdata.ingest.txn import Transaction, sidecar
 from tacdata.schema import default_schema
@@ -63,7 +62,7 @@ def test_kill_9_then_rerun_matches_uninterrupted(
     )
     deadline = time.monotonic() + 300
     try:
-        while not (out / "meta" / "tacdata.json").exists():
+        while not (out / "meta" / "info.json").exists():  # the first commit swapped the dataset in
             assert proc.poll() is None, "ingest ended before it could be killed"
             assert time.monotonic() < deadline, "no commit within 300 s"
             time.sleep(0.02)
@@ -84,10 +83,11 @@ def test_kill_9_then_rerun_matches_uninterrupted(
     assert ours.keys() == theirs.keys()
     for key in ours:
         np.testing.assert_array_equal(ours[key], theirs[key], err_msg=key)
-    a = json.loads((out / "meta" / "tacdata.json").read_text())["episodes"]
-    b = json.loads((reference / "meta" / "tacdata.json").read_text())["episodes"]
-    assert [e["source_hash"] for e in a] == [e["source_hash"] for e in b]
-    assert [e["alignment"] for e in a] == [e["alignment"] for e in b]
+    a, b = (TacdataDataset.open(r) for r in (out, reference))
+    pa, pb = ([d.provenance(e) for e in d.episodes] for d in (a, b))
+    assert None not in pa and None not in pb
+    assert [p.source_hash for p in pa] == [p.source_hash for p in pb]  # type: ignore[union-attr]
+    assert [p.alignment for p in pa] == [p.alignment for p in pb]  # type: ignore[union-attr]
     ds, ref = _load(out), _load(reference)
     assert len(ds) == len(ref)
     for i in (0, len(ds) // 2, len(ds) - 1):

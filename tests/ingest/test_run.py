@@ -9,6 +9,7 @@ from pathlib import Path
 import polars as pl
 import pytest
 
+from tacdata.dataset import TacdataDataset
 from tacdata.errors import DatasetError, SourceError
 from tacdata.ingest import ingest
 from tacdata.schema import default_schema
@@ -60,8 +61,8 @@ def test_stop_keep_going_append_and_overwrite(plug_session: Path, tmp_path: Path
     result = ingest([eps[2]], schema=schema, out=out, workers=1, overwrite=True)
     assert [w.source_id for w in result.written] == [eps[2].name]
     assert _count(out) == 1
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
-    assert [e["source_id"] for e in meta["episodes"]] == [eps[2].name]
+    dataset = TacdataDataset.open(out)
+    assert [p.source_id for p in map(dataset.provenance, dataset.episodes) if p is not None] == [eps[2].name]
 
 
 def test_output_that_is_not_a_dataset_is_never_touched(plug_session: Path, tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tacdata.cli.main import app
+from tacdata.dataset import TacdataDataset
 from tacdata.errors import SchemaError
 from tacdata.pipeline import load_pipeline
 from tests.conftest import REPO
@@ -30,7 +31,9 @@ def test_smoke_pipeline_runs_every_step(tmp_path: Path) -> None:
     assert "step 5/5: tacdata view" in result.output
     assert json.loads((out / "q2" / "summary.json").read_text())["episodes"] == 2
     assert (out / "episode0.rrd").stat().st_size > 0
-    assert (out / "dataset" / "meta" / "tacdata.json").is_file()
+    dataset = TacdataDataset.open(out / "dataset")
+    assert dataset.require_layout().tiles and dataset.missing_provenance() == []
+    assert not (out / "dataset" / "meta" / "tacdata.json").exists()  # no second copy of the format
 
 
 def test_failing_step_stops_with_its_exit_code(tmp_path: Path) -> None:

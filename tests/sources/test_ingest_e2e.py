@@ -15,6 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from tacdata.dataset import TacdataDataset
 from tacdata.dataset.format import FEATURE_ENTRY
 from tacdata.schema import default_schema, load_schema
 from tests.conftest import REPO
@@ -162,9 +163,8 @@ def test_tactile_copy_from_video_packets_keeps_the_source_bitstream(
         tactile_mode=TactileMode.COPY,
     )
     assert result.ok, result.failed
-    meta = json.loads((out / "meta" / "tacdata.json").read_text())
     key = "observation.images.left_wrist_left_tactile"
-    assert meta["video_features"][key]["mode"] == "copy"
+    assert TacdataDataset.open(out).videos[key].mode is TactileMode.COPY
     (stored,) = (out / "videos" / key).rglob("*.mp4")
     episode = sorted(p for p in synth_session.rglob("episode_*") if p.is_dir())[0]
     raw = episode / "observation.image.left_wrist_left_tactile" / "video.mp4"

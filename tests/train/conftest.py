@@ -35,7 +35,7 @@ def plain_dataset(train_dataset: Path, tmp_path_factory: pytest.TempPathFactory)
     from tacdata.dataset.format import FEATURE_ENTRY, INFO_FILE
 
     out = tmp_path_factory.mktemp("plain") / "dataset"
-    shutil.copytree(train_dataset, out, ignore=shutil.ignore_patterns("tacdata.json", "tacdata_train"))
+    shutil.copytree(train_dataset, out, ignore=shutil.ignore_patterns("tacdata_train"))
     info = json.loads((out / INFO_FILE).read_text())
     for feature in info["features"].values():
         feature.pop(FEATURE_ENTRY, None)
