@@ -7,16 +7,20 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, fail
+from tacdata.cli.common import EXIT_FAILED, EXIT_USAGE, fail
 from tacdata.errors import TacdataError
 
 
 def restore_provenance(
     dataset: Annotated[Path, typer.Argument(help="The edited dataset (written in place).")],
     sources: Annotated[
-        list[Path],
-        typer.Option("--from", help="A dataset it was edited from (repeat for a merge of several)."),
-    ],
+        list[Path] | None,
+        typer.Option(
+            "--from",
+            help="A dataset it was edited from (repeat for a merge of several). Default: the folder "
+            "holding DATASET when that is a dataset (lerobot-edit-dataset --root R writes R/NAME).",
+        ),
+    ] = None,
 ) -> None:
     """Match each episode that lost its provenance to its source episode by its rows and copy it back.
 
@@ -26,9 +30,21 @@ def restore_provenance(
 
     Example: tacdata restore-provenance datasets/plug_edited --from datasets/plug
     """
+    from tacdata.dataset.format import is_dataset
     from tacdata.dataset.provenance import episode_ranges
     from tacdata.dataset.restore import restore_provenance as restore
 
+    if not sources:
+        parent = dataset.resolve().parent
+        if not is_dataset(parent):
+            typer.secho(
+                f"error: {parent} is not a dataset; pass the dataset {dataset} was edited from with --from",
+                err=True,
+                fg=typer.colors.RED,
+            )
+            raise typer.Exit(EXIT_USAGE)
+        typer.echo(f"restoring from {parent}, the dataset holding it (lerobot-edit-dataset's output)")
+        sources = [parent]
     try:
         result = restore(dataset, sources)
     except TacdataError as exc:

@@ -159,15 +159,22 @@ def test_check_and_info_name_the_episodes_and_fields_lost_and_the_cli_restores_t
     assert summary["provenance_lost"] == {"episodes": [0, 1], "fields": lost.split(", "), "kept": ["task"]}
     task = TacdataDataset.open(full_dataset[0]).episodes[0].task
     assert [(e["provenance"], e["task"]) for e in summary["per_episode"]] == [(False, task), (False, task)]
-    copy = tmp_path / "deleted"
-    shutil.copytree(edited["deleted"], copy)
+    # lerobot-edit-dataset --root R wrote R/deleted: R, the dataset it was edited from, is the default
+    work = tmp_path / "work"
+    shutil.copytree(edited["deleted"].parent, work)
+    copy = work / "deleted"
     with pytest.raises(DatasetError, match="no per-episode provenance to give"):
         restore_provenance(copy, [edited["split"]])
-    run = runner.invoke(app, ["restore-provenance", str(copy), "--from", str(full_dataset[0])])
+    lone = tmp_path / "lone"
+    shutil.copytree(copy, lone)
+    refused = runner.invoke(app, ["restore-provenance", str(lone)])
+    assert refused.exit_code == 2 and "is not a dataset; pass the dataset" in refused.output
+    run = runner.invoke(app, ["restore-provenance", str(copy)])
     assert run.exit_code == 0 and "restored the provenance of episodes 0-1" in run.output, run.output
     again = runner.invoke(app, ["restore-provenance", str(copy), "--from", str(full_dataset[0])])
     assert again.exit_code == 0 and "nothing to restore" in again.output
     assert json.loads(runner.invoke(app, ["info", str(copy), "--json"]).output)["provenance_lost"] is None
+    assert not [f for f in check_dataset(copy, decode=False, load=False).warnings if f.check == "provenance"]
 
 
 def test_phases_view_and_train_run_on_edited_datasets(edited: dict[str, Path], tmp_path: Path) -> None:
