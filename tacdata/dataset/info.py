@@ -47,7 +47,12 @@ def dataset_info(root: Path) -> dict[str, Any]:
             per_episode.append(_episode_summary(ep.index, ep.length, prov, task=ep.task, loss=loss))
         info["per_episode"] = per_episode
         info["provenance_lost"] = (
-            {"episodes": list(loss.episodes), "fields": list(loss.lost), "kept": list(loss.kept)}
+            {
+                "episodes": list(loss.episodes),
+                "fields": list(loss.lost),
+                "kept": list(loss.kept),
+                "command": loss.command,
+            }
             if loss is not None
             else None
         )
@@ -130,6 +135,6 @@ def format_info(info: dict[str, Any]) -> str:
     if lost:
         lines.append(
             f"provenance lost for episodes {episode_ranges(lost['episodes'])}: {', '.join(lost['fields'])} "
-            f"(kept: {', '.join(lost['kept'])}); restore: tacdata restore-provenance DATASET --from ORIGINAL"
+            f"(kept: {', '.join(lost['kept'])}); restore: {lost['command']}"
         )
     return "\n".join(lines)

@@ -10,12 +10,14 @@ without them: :class:`ProvenanceLoss` says which episodes and fields were lost, 
 from __future__ import annotations
 
 import json
+import shlex
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from tacdata.dataset.alignment_report import AlignmentReport
-from tacdata.dataset.format import PROVENANCE_COLUMN, SOURCE_HASH_COLUMN, SOURCE_ID_COLUMN
+from tacdata.dataset.format import PROVENANCE_COLUMN, SOURCE_HASH_COLUMN, SOURCE_ID_COLUMN, is_dataset
 
 __all__ = ["KEPT_BY_LEROBOT", "EpisodeProvenance", "ProvenanceLoss", "SourceFile", "episode_ranges"]
 
@@ -138,12 +140,15 @@ class ProvenanceLoss:
         total: Episodes in the dataset.
         lost: The provenance fields gone for those episodes.
         kept: The fields LeRobot keeps for them anyway (the task text, in its task list).
+        command: The command that restores it (``--from`` omitted when the folder holding the
+            dataset is one: ``lerobot-edit-dataset --root R`` writes its result into ``R``).
     """
 
     episodes: tuple[int, ...]
     total: int
     lost: tuple[str, ...]
     kept: tuple[str, ...] = KEPT_BY_LEROBOT
+    command: str = "tacdata restore-provenance DATASET --from ORIGINAL"
 
     def message(self) -> str:
         """One line for ``tacdata check`` and ``tacdata info``."""
@@ -152,15 +157,17 @@ class ProvenanceLoss:
             f"their provenance: {', '.join(self.lost)} (their {', '.join(self.kept)} is kept in LeRobot's "
             "task list). A LeRobot edit (delete_episodes, split, or a merge of their results) rebuilt "
             "meta/episodes without tacdata's columns; layout, video descriptions and schema are intact. "
-            "Restore it from the dataset it was edited from: "
-            "tacdata restore-provenance DATASET --from ORIGINAL"
+            f"Restore it from the dataset it was edited from: {self.command}"
         )
 
     @classmethod
-    def of(cls, episodes: Sequence[int], total: int) -> ProvenanceLoss:
-        """The loss of every provenance field but those LeRobot keeps, for ``episodes``."""
+    def of(cls, episodes: Sequence[int], total: int, root: Path) -> ProvenanceLoss:
+        """The loss of every provenance field but those LeRobot keeps, for ``episodes`` of ``root``."""
         lost = tuple(f.name for f in fields(EpisodeProvenance) if f.name not in KEPT_BY_LEROBOT)
-        return cls(episodes=tuple(episodes), total=total, lost=lost)
+        command = f"tacdata restore-provenance {shlex.quote(str(root))}"
+        if not is_dataset(Path(root).resolve().parent):
+            command += " --from ORIGINAL"
+        return cls(episodes=tuple(episodes), total=total, lost=lost, command=command)
 
 
 def episode_ranges(indices: Sequence[int]) -> str:

@@ -385,7 +385,7 @@ class TacdataDataset:
     def provenance_loss(self) -> ProvenanceLoss | None:
         """Which episodes lost their provenance and which fields of it (``None``: none lost)."""
         missing = self.missing_provenance()
-        return ProvenanceLoss.of(missing, total=len(self.episodes)) if missing else None
+        return ProvenanceLoss.of(missing, total=len(self.episodes), root=self.root) if missing else None
 
     def source_hashes(self) -> set[str]:
         """Source hashes of every episode whose provenance is kept."""

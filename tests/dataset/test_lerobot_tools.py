@@ -3,18 +3,22 @@
 Each operation runs LeRobot 0.4.4's own code on the shared ingested dataset (``full_dataset``:
 canvas, every view, copied tactile streams): ``lerobot-edit-dataset``'s delete_episodes, split,
 merge and remove_feature, and ``aggregate_datasets``.
-Every result passes ``tacdata check``; phases, view and train run on them.
+Every result passes ``tacdata check``; phases, audit, view and train run on them. Each
+surviving episode's provenance is its source episode's, or (where LeRobot drops it) is named
+as lost by check and info and rebuilt by ``tacdata restore-provenance``.
 """
 
 from __future__ import annotations
 
 import json
+import shlex
 import shutil
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
+from tacdata.audit import run_audit
 from tacdata.cli.main import app
 from tacdata.dataset import TacdataDataset, VideoKind, check_dataset
 from tacdata.dataset.restore import restore_provenance
@@ -128,6 +132,8 @@ def test_each_surviving_episode_keeps_or_is_told_to_have_lost_its_source_provena
         lost = [k for k in range(len(want)) if k not in CARRIED[name]]
         loss = ds.provenance_loss()
         assert (list(loss.episodes) if loss else []) == lost, name
+        if name == "split":  # split/first: its folder holds no dataset to restore from by default
+            assert loss is not None and loss.command.endswith(" --from ORIGINAL")
         warnings = [
             f for f in check_dataset(root, decode=False, load=False).warnings if f.check == "provenance"
         ]
@@ -156,7 +162,14 @@ def test_check_and_info_name_the_episodes_and_fields_lost_and_the_cli_restores_t
     info = runner.invoke(app, ["info", str(edited["deleted"]), "--json"])
     assert info.exit_code == 0, info.output
     summary = json.loads(info.output)
-    assert summary["provenance_lost"] == {"episodes": [0, 1], "fields": lost.split(", "), "kept": ["task"]}
+    command = f"tacdata restore-provenance {shlex.quote(str(edited['deleted']))}"  # its folder is the source
+    assert command in warning.message and "--from" not in warning.message
+    assert summary["provenance_lost"] == {
+        "episodes": [0, 1],
+        "fields": lost.split(", "),
+        "kept": ["task"],
+        "command": command,
+    }
     task = TacdataDataset.open(full_dataset[0]).episodes[0].task
     assert [(e["provenance"], e["task"]) for e in summary["per_episode"]] == [(False, task), (False, task)]
     # lerobot-edit-dataset --root R wrote R/deleted: R, the dataset it was edited from, is the default
@@ -184,6 +197,8 @@ def test_phases_view_and_train_run_on_edited_datasets(edited: dict[str, Path], t
     assert phases.exit_code == 0, phases.output
     summary = json.loads((tmp_path / "q2" / "summary.json").read_text())
     assert summary["episodes"] == 2
+    audit = run_audit([edited["split"]], tmp_path / "audit", figures=False, workers=1)
+    assert audit["episodes"] == 2 and audit["exclude_indices"] == "dataset episode_index"
     rrd = tmp_path / "merged.rrd"
     view = runner.invoke(app, ["view", str(edited["merged"]), "--episode", "1", "--save", str(rrd)])
     assert view.exit_code == 0, view.output
