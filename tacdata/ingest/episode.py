@@ -98,14 +98,19 @@ class StagedEpisode:
             staged = pickle.loads(path.read_bytes())
         except (pickle.UnpicklingError, EOFError, AttributeError, TypeError):
             return None
-        files = (
-            [p for v in staged.videos.values() for p in (v.path, v.samples)]
-            if isinstance(staged, StagedEpisode)
-            else []
-        )
-        if not isinstance(staged, StagedEpisode) or not all(p.is_file() for p in files):
+        if not isinstance(staged, StagedEpisode) or not _current_layout(staged):
+            return None  # not a staging, or one an older tacdata wrote: stage it again
+        files = [p for v in staged.videos.values() for p in (v.path, v.samples)]
+        if not all(p.is_file() for p in files):
             return None
         return staged
+
+
+def _current_layout(staged: StagedEpisode) -> bool:
+    """Whether an unpickled staging has this version's typed records (older ones held dicts)."""
+    return isinstance(staged.alignment, AlignmentReport) and all(
+        isinstance(f, SourceFile) for f in staged.files
+    )
 
 
 def plan_video_features(schema: RigSchema, options: IngestOptions) -> list[VideoFeature]:

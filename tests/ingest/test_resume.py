@@ -128,3 +128,31 @@ def test_commit_swaps_atomically_and_keeps_hard_linked_data(
         assert before == "v1"
         assert not work.exists() and not sidecar(out, "old").exists()
         (out / "meta" / "info.json").write_text("v1")
+
+
+def test_a_staging_left_by_an_older_tacdata_is_staged_again(tmp_path: Path) -> None:
+    """Resume reuses complete stagings; one pickled with the untyped records of an older
+    version (provenance files and alignment as dicts) is not reused but staged again."""
+    from dataclasses import replace
+
+    from tacdata.dataset import AlignmentReport, SourceFile
+    from tacdata.ingest.episode import StagedEpisode
+
+    current = StagedEpisode(
+        source_id="s/episode_0000",
+        source_root=str(tmp_path),
+        source_hash="ab" * 32,
+        files=[SourceFile(path="a.csv", size=3, sha256="cd" * 32)],
+        task="plug",
+        length=0,
+        features={},
+        videos={},
+        alignment=AlignmentReport(),
+        warnings=[],
+        folder=tmp_path,
+    )
+    current.save()
+    assert StagedEpisode.load(tmp_path) == current
+    older = replace(current, files=[{"path": "a.csv", "size": 3, "sha256": "cd" * 32}], alignment={})  # type: ignore[arg-type]
+    older.save()
+    assert StagedEpisode.load(tmp_path) is None
