@@ -11,6 +11,7 @@ time within ``tolerance_s``) are LeRobot's, so both return identical pixels.
 
 from __future__ import annotations
 
+import gc
 import os
 import warnings
 from collections import OrderedDict
@@ -26,6 +27,18 @@ import numpy as np
 from tacdata.errors import DatasetError, DecodeError
 
 __all__ = ["FrameDecoder", "LeRobotFrameDecoder", "VideoIndex"]
+
+#: Containers a forked process inherited from its parent, referenced so they are never freed
+#: there: freeing one frees the parent's codec context, whose decoder threads (dav1d's) do not
+#: exist in the child, and the child hangs (``pthread_cond_destroy``) or crashes
+#: (``pthread_join``). Their pages stay shared with the parent, untouched.
+_INHERITED: list[Any] = []
+# The same holds for containers the parent had already dropped but not yet collected (their
+# reference cycles wait for the garbage collector): a forked child (a DataLoader worker)
+# freezes everything it inherits, so its collector never frees the parent's objects. This is
+# gc.freeze's documented use for fork without exec; it also spares the shared pages from
+# copy-on-write.
+os.register_at_fork(after_in_child=gc.freeze)
 
 
 @dataclass(frozen=True)
@@ -156,7 +169,8 @@ class FrameDecoder:
         return state
 
     def _check_process(self) -> None:
-        if os.getpid() != self._pid:  # forked: the parent's containers are not ours to use
+        if os.getpid() != self._pid:  # forked: the parent's containers are not ours to use or free
+            _INHERITED.extend(self._open.values())
             self._open = OrderedDict()
             self._pid = os.getpid()
 
