@@ -13,22 +13,26 @@ tactile view and per episode (DESIGN.md, "Tactile values"):
 * ``residual`` (upstream's "signed" mode): ``clip((frame - frame_0) / 255, -1, 1)`` per channel.
 * ``raw``: 8-bit frames, not flagged tactile (upstream's raw mode sends them down the RGB branch).
 
-The blur is separable and runs as two :func:`scipy.ndimage.correlate1d` passes over a whole
-stack of frames: the same numbers as ``cv2.GaussianBlur`` (to float rounding), without
-OpenCV's thread pool, which is not safe to use in a forked ``DataLoader`` worker.
+The blur is upstream's own call, ``cv2.GaussianBlur(cleaned, (0, 0), sigma)`` on float32
+(kernel of ``round(8 sigma + 1) | 1`` taps, reflect-101 borders), one frame at a time and only
+on frames with a pixel above the noise floor (a blur of zeros is zeros). Inside a ``DataLoader``
+worker OpenCV is set to one thread (:func:`single_threaded_cv2`, once per process): the workers
+already fill the cores, and a forked child must not lean on the thread pool its parent started
+(OpenCV's pthreads pool has hung forked children before, opencv/opencv#5150); a test checks
+that forked workers, with the parent's pool in use, give the single-process maps.
 """
 
 from __future__ import annotations
 
 import enum
-import functools
+import os
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
-from scipy import ndimage
 
 from tacdata.errors import DatasetError
 
@@ -37,7 +41,7 @@ __all__ = [
     "TactileMode",
     "TactileTransform",
     "compute_baseline",
-    "gaussian_kernel",
+    "single_threaded_cv2",
     "to_gray",
 ]
 
@@ -57,17 +61,24 @@ def to_gray(rgb: np.ndarray) -> np.ndarray:
     return rgb.astype(np.float32) @ GRAY_WEIGHTS
 
 
-@functools.lru_cache(maxsize=8)
-def gaussian_kernel(sigma: float) -> np.ndarray:
-    """OpenCV's ``GaussianBlur(ksize=(0, 0), sigma)`` kernel for float images.
+_CV2_CONFIGURED_PID: int | None = None
 
-    Size ``round(8 sigma + 1) | 1`` taps, ``exp(-x^2 / (2 sigma^2))`` normalised to sum 1.
+
+def single_threaded_cv2() -> None:
+    """Run OpenCV on one thread in a ``DataLoader`` worker; a no-op elsewhere and after the first call.
+
+    Checked per process id, so every forked worker sets it once for itself; the main process
+    keeps whatever OpenCV setting its user chose.
     """
-    size = int(np.floor(sigma * 4 * 2 + 1 + 0.5)) | 1
-    x = np.arange(size, dtype=np.float64) - (size - 1) / 2
-    kernel = np.exp(-(x * x) / (2 * sigma * sigma))
-    out: np.ndarray = (kernel / kernel.sum()).astype(np.float32)
-    return out
+    global _CV2_CONFIGURED_PID
+    pid = os.getpid()
+    if pid == _CV2_CONFIGURED_PID:
+        return
+    import torch.utils.data
+
+    if torch.utils.data.get_worker_info() is not None:
+        cv2.setNumThreads(1)
+    _CV2_CONFIGURED_PID = pid
 
 
 def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,7 +134,9 @@ class TactileTransform:
     def reference(self, first: np.ndarray) -> Any:
         """The per-episode reference from a view's first frames ``(N, H, W, 3)`` uint8."""
         if self.mode is TactileMode.STRESS:
-            return compute_baseline(to_gray(first))
+            baseline, noise = compute_baseline(to_gray(first))
+            noise += np.float32(self.margin)  # the per-pixel floor a frame must exceed
+            return baseline, noise
         if self.mode is TactileMode.RESIDUAL:
             return first[0].astype(np.float32)
         return None
@@ -146,19 +159,18 @@ class TactileTransform:
             out: np.ndarray = (frames.astype(np.float32) - reference) / np.float32(255.0)
             np.clip(out, -1.0, 1.0, out=out)
             return out
-        baseline, noise = reference
+        baseline, floor = reference
         cleaned = to_gray(frames)
         cleaned -= baseline
         np.abs(cleaned, out=cleaned)
-        cleaned -= noise
-        cleaned -= np.float32(self.margin)
+        cleaned -= floor
         np.maximum(cleaned, 0.0, out=cleaned)
         if self.blur_sigma > 0:
-            _blur_nonzero(cleaned, gaussian_kernel(float(self.blur_sigma)))
-        cleaned *= np.float32(self.gain / 255.0)
-        np.clip(cleaned, 0.0, 1.0, out=cleaned)
-        cleaned *= np.float32(2.0)
+            _blur_nonzero(cleaned, float(self.blur_sigma))
+        # 2 * clip(c * gain / 255, 0, 1) - 1 as one scale and one clip (equal to float rounding)
+        cleaned *= np.float32(2.0 * self.gain / 255.0)
         cleaned -= np.float32(1.0)
+        np.clip(cleaned, -1.0, 1.0, out=cleaned)
         return cleaned[..., None]
 
     def to_dict(self) -> dict[str, Any]:
@@ -171,24 +183,18 @@ class TactileTransform:
         }
 
 
-def _blur_nonzero(frames: np.ndarray, kernel: np.ndarray) -> None:
+def _blur_nonzero(frames: np.ndarray, sigma: float) -> None:
     """Blur ``(N, H, W)`` float32 frames in place, skipping frames that are all zero.
 
     Below the noise floor a map is exactly zero and the blur of zeros is zero: frames at rest
-    (most of an episode) cost a scan; the others are blurred together, two separable passes
-    with reflect-101 borders (``mode="mirror"``), OpenCV's default.
+    (most of an episode) cost a scan; the others take upstream's ``cv2.GaussianBlur`` call.
     """
-    busy = frames.reshape(len(frames), -1).any(axis=1)
-    if not busy.any():
+    busy = np.flatnonzero(frames.reshape(len(frames), -1).any(axis=1))
+    if not len(busy):
         return
-    if busy.all():
-        ndimage.correlate1d(frames, kernel, axis=-1, mode="mirror", output=frames)
-        ndimage.correlate1d(frames, kernel, axis=-2, mode="mirror", output=frames)
-        return
-    some = frames[busy]
-    ndimage.correlate1d(some, kernel, axis=-1, mode="mirror", output=some)
-    ndimage.correlate1d(some, kernel, axis=-2, mode="mirror", output=some)
-    frames[busy] = some
+    single_threaded_cv2()
+    for k in busy.tolist():
+        cv2.GaussianBlur(frames[k], (0, 0), sigmaX=sigma, sigmaY=sigma, dst=frames[k])
 
 
 class BaselineCache:

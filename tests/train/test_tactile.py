@@ -1,4 +1,5 @@
-"""Tactile maps equal upstream's formulas, written out here, on real decoded tiles and views.
+"""Tactile maps equal upstream's formulas, written out here, on real decoded tiles and views;
+forked DataLoader workers give the same maps.
 
 The reference decodes with LeRobot's own pyav path, computes grey, median baseline and
 99th-percentile noise floor with numpy and blurs with OpenCV's ``GaussianBlur`` (what upstream
@@ -7,14 +8,18 @@ calls), frame by frame in this process.
 
 from __future__ import annotations
 
+import gc
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
+import torch
+from torch.utils.data import DataLoader
 
 from tacdata.errors import DatasetError
-from tacdata.train import DatasetIndex, Stage1Dataset, TactileTransform
+from tacdata.train import DatasetIndex, Stage1Dataset, Stage2Dataset, TactileTransform, collate
 from tacdata.train.decode import LeRobotFrameDecoder
 from tacdata.train.index import EpisodeInfo
 from tacdata.train.tactile import BaselineCache
@@ -107,3 +112,52 @@ def test_references_are_per_episode_and_bounded() -> None:
     cache.get((9, "canvas"), lambda: pytest.fail("recomputed a cached reference"))
     with pytest.raises(DatasetError, match="tactile mode 'signed' must be one of stress, residual, raw"):
         TactileTransform(mode="signed")  # type: ignore[arg-type]
+
+
+class _CollectingGarbage(torch.utils.data.Dataset[dict[str, Any]]):
+    """Runs the garbage collector after every sample, so a forked worker frees at once whatever
+    it dropped of its parent's state (an inherited video decoder freed there hangs the worker)."""
+
+    def __init__(self, dataset: Stage2Dataset, picks: list[int]) -> None:
+        self.dataset, self.picks = dataset, picks
+
+    def __len__(self) -> int:
+        return len(self.picks)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        sample = self.dataset[self.picks[i]]
+        gc.collect()
+        return sample
+
+
+def test_forked_workers_give_the_single_process_maps(index: DatasetIndex) -> None:
+    """The parent has used OpenCV's thread pool and decoded (open files, cached references)
+    before ``DataLoader(num_workers=2)`` forks: workers neither hang nor give other maps."""
+    ds = Stage2Dataset(index.root, index=index, tactile_source="canvas", progress=False)
+    picks = [0, 40, 115, 130, len(ds) - 1, 200]
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        cv2.GaussianBlur(np.ones((1024, 1024), np.float32), (0, 0), 2.0)  # starts the pool
+        want = [ds[i] for i in picks]
+        loader = DataLoader(
+            _CollectingGarbage(ds, picks),
+            batch_size=2,
+            num_workers=2,
+            collate_fn=collate,
+            multiprocessing_context="fork",
+            timeout=120,  # a hung worker fails the test instead of stalling the suite
+        )
+        got = [s for batch in loader for s in _unbatch(batch)]
+    finally:
+        cv2.setNumThreads(threads)
+    assert len(got) == len(want) and any(float(b["tactile"].max()) > 0.5 for b in want)  # contact seen
+    for a, b in zip(got, want, strict=True):
+        assert a["index"] == b["index"]
+        for key in ("tactile", "tactile_now", "frames"):
+            assert torch.equal(a[key], b[key]), key
+
+
+def _unbatch(batch: dict[str, Any]) -> list[dict[str, Any]]:
+    n = len(batch["index"])
+    return [{k: v[i] for k, v in batch.items() if isinstance(v, torch.Tensor)} for i in range(n)]
