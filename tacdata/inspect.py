@@ -42,6 +42,12 @@ class TopicReport:
     detail: str | None = None
     stamp: str | None = None
     problem: str | None = None
+    #: Decoded from the first message (with ``decode``): a frame's size and pixel format, a
+    #: table's columns, and the header stamp minus the log time (``None``: no header stamp).
+    size: tuple[int, int] | None = None
+    pixel_format: str | None = None
+    columns: list[str] = field(default_factory=list)
+    stamp_offset_s: float | None = None
 
 
 @dataclass
@@ -198,6 +204,8 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
         if kind is None:
             return
         stamp = stamp_ns(msg)
+        if stamp:
+            topic.stamp_offset_s = (stamp - raw.log_time_ns) / 1e9
         if kind.is_video or kind is MessageKind.JOINT_STATE:
             topic.stamp = (
                 f"header ({(stamp - raw.log_time_ns) / 1e6:+.1f} ms from log time)"
@@ -206,10 +214,12 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             )
         if kind is MessageKind.IMAGE:
             h, w = raw_to_rgb(msg, depth_max=65535).shape[:2]  # only the size is reported
-            topic.detail = f"{w}x{h} {get(msg, 'encoding', '')}"
+            topic.size, topic.pixel_format = (w, h), str(get(msg, "encoding", ""))
+            topic.detail = f"{w}x{h} {topic.pixel_format}"
         elif kind is MessageKind.COMPRESSED_IMAGE:
             h, w = compressed_to_rgb(msg).shape[:2]
-            topic.detail = f"{w}x{h} {get(msg, 'format', '')}"
+            topic.size, topic.pixel_format = (w, h), str(get(msg, "format", ""))
+            topic.detail = f"{w}x{h} {topic.pixel_format}"
         elif kind is MessageKind.COMPRESSED_VIDEO:
             codec = codec_of(str(get(msg, "format", "")))
             key = is_keyframe(bytes(as_bytes(get(msg, "data", b""))), codec)
@@ -219,6 +229,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             builder.add(msg, raw.log_time_ns)
             table, _ = builder.build(topic.topic, store.path)
             names = list(table.columns)
+            topic.columns = names
             topic.detail = ", ".join(names[:6]) + (f", ... ({len(names)} columns)" if len(names) > 6 else "")
     except TacdataError as exc:
         topic.problem = exc.message

@@ -12,7 +12,8 @@ from tacdata.cli.common import EXIT_FAILED, fail
 from tacdata.errors import TacdataError
 
 schema_app = typer.Typer(
-    help="Rig schemas: check, export the JSON Schema, list and show the shipped ones.", no_args_is_help=True
+    help="Rig schemas: check, draft from a recording, export as JSON Schema, list, show the shipped ones.",
+    no_args_is_help=True,
 )
 
 
@@ -52,6 +53,41 @@ def export(
     else:
         out.write_text(text + "\n")
         typer.echo(f"wrote {out}")
+
+
+@schema_app.command("draft")
+def draft(
+    recording: Annotated[Path, typer.Argument(help="An MCAP file, a ROS 1 bag or a ROS 2 bag folder.")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write here instead of stdout.")] = None,
+    name: Annotated[str | None, typer.Option(help="Schema name (default: from the file name).")] = None,
+) -> None:
+    """Draft a rig schema from a recording's topics (every guess listed in its header).
+
+    The draft validates and ingests as it is; check its guesses (clock, time sources, features,
+    gripper, tactile views) against your rig. Example:
+    tacdata schema draft run1.mcap -o my_rig.yaml && tacdata ingest run1.mcap --schema my_rig.yaml --out ds
+    """
+    from tacdata.inspect import inspect_path
+    from tacdata.schema import schema_from_dict
+    from tacdata.schema.draft import draft_schema
+
+    try:
+        drafted = draft_schema(inspect_path(recording), name=name)
+        schema_from_dict(drafted.document)  # a draft that does not validate is tacdata's bug: exit 3
+    except TacdataError as exc:
+        fail(exc)
+    text = drafted.to_yaml()
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        typer.secho(f"error: cannot write {out}: {exc.strerror}; choose another --out", err=True, fg="red")
+        raise typer.Exit(2) from None
+    typer.echo(
+        f"wrote {out}; check its guesses, then: tacdata ingest {recording} --schema {out} --out DATASET"
+    )
 
 
 @schema_app.command("list")
