@@ -118,7 +118,7 @@ def _open(target: Path) -> MessageStore:
     from tacdata.sources.rosbag.store import BagStore, is_bag
 
     if is_bag(target):
-        return BagStore(target)
+        return BagStore(target, truncated=TruncatedPolicy.RECOVER)
     return McapStore(target, truncated=TruncatedPolicy.RECOVER)
 
 
@@ -131,8 +131,12 @@ def _inspect_one(target: Path, *, gap_factor: float, max_gaps: int, decode: bool
         report.format = str(report.facts.get("format", fmt))
         if report.facts.get("truncated"):
             report.errors.append(
-                "truncated: the file does not end with an MCAP footer (recorder interrupted); "
-                "counts below are what is readable before the cut"
+                (
+                    "truncated: the file does not end with an MCAP footer (recorder interrupted); "
+                    if report.format == "mcap"
+                    else "truncated: the bag has no index (recorder interrupted); "
+                )
+                + "counts below are what is readable before the cut"
             )
         topics = store.topics()
         times: dict[str, list[int]] = {t: [] for t in topics}

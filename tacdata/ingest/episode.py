@@ -194,7 +194,7 @@ def _stage(
     views = _needed_views(schema, features)
     infos = {s.name: s for s in reader.streams()}
     aligned = {v.name: _align(reader, schema, options, v, infos, numeric.clock) for v in views}
-    warnings = [w for a in aligned.values() for w in a.warnings]
+    warnings = [*_recovery(reader), *(w for a in aligned.values() for w in a.warnings)]
     copy: dict[str, Callable[[Path], object]] = {}
     for f in features:
         if f.kind is not VideoKind.TACTILE or f.mode is not TactileMode.COPY:
@@ -456,6 +456,13 @@ def _align(
         episode=episode,
         index_fallback=schema.alignment.index_fallback,
     )
+
+
+def _recovery(reader: EpisodeReader) -> list[str]:
+    """What recovering a truncated recording cut (``truncated: recover``), for the provenance."""
+    recovery = getattr(reader, "recovery", None)  # message sources only
+    note = recovery() if recovery is not None else None
+    return [note] if note else []
 
 
 def _safe(key: str) -> str:

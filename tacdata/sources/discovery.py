@@ -11,7 +11,9 @@ session folder needs more care than a probe:
 - tacdata datasets (``--out`` inside the source tree) and tacdata's own hidden staging and
   transaction folders are skipped;
 - each MCAP file or bag is opened on its own when the whole folder cannot be: a truncated or
-  empty recording is then a failed episode like any other, and the good ones still run.
+  empty recording is then a failed episode like any other, and the good ones still run;
+- under the source option ``truncated: recover`` a truncated recording is cut at the
+  schema's last complete control tick (:mod:`tacdata.sources.messages.recover`).
 """
 
 from __future__ import annotations
@@ -66,7 +68,17 @@ def discover(path: Path, schema: RigSchema) -> Discovery:
         if not path.is_dir():
             raise
         _each_recording(path, schema, found, exc)
+    _recover_truncated(found.readers, schema)
     return found
+
+
+def _recover_truncated(readers: list[EpisodeReader], schema: RigSchema) -> None:
+    """Cut truncated recordings (read under ``truncated: recover``) at their last complete tick."""
+    from tacdata.sources.messages.episode import MessageEpisode
+
+    for reader in readers:
+        if isinstance(reader, MessageEpisode):
+            reader.recover_for(schema)  # a no-op unless the recording is truncated
 
 
 def _folder_session(root: Path, found: Discovery) -> None:

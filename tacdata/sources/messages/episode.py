@@ -7,14 +7,18 @@ Streams are named by topic. An episode is a whole file/bag or a log-time window 
 Ordering: table rows are sorted by time when messages arrive out of order (a documented
 recovery, counted in :meth:`MessageEpisode.notes`); video frames must not go back in time,
 since a packet stream cannot be reordered without breaking its decode.
+
+A truncated recording read under ``truncated: recover`` is cut at its last complete control
+tick once a rig schema is known (:meth:`MessageEpisode.recover_for`,
+:mod:`tacdata.sources.messages.recover`): every stream then ends at that tick.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +34,9 @@ from tacdata.sources.messages.types import SUPPORTED, MessageKind, message_kind,
 from tacdata.sources.messages.video import REMUXABLE, Packet, PacketDecoder, codec_of, is_keyframe
 from tacdata.sources.presence import nearest_names
 from tacdata.video.scale import ScaleTo, resize_image
+
+if TYPE_CHECKING:
+    from tacdata.schema.model import RigSchema
 
 __all__ = ["MessageEpisode"]
 
@@ -63,6 +70,9 @@ class MessageEpisode:
         self._defect = defect
         self._notes: list[str] = []
         self._prefetched: dict[str, Any] | None = None
+        self._recover: RigSchema | None = None
+        self._keep: dict[str, int] | None = None  # per topic, rows or frames kept (recovery)
+        self._recovery: str | None = None
 
     @property
     def episode_id(self) -> str:
@@ -88,6 +98,35 @@ class MessageEpisode:
         """Recoveries applied while reading this episode (store-level ones included)."""
         return list(dict.fromkeys([*self._store.notes(), *self._notes]))
 
+    @property
+    def truncated(self) -> bool:
+        """Whether the recording was cut short (and is read up to the cut)."""
+        return bool(getattr(self._store, "truncated", False))
+
+    def recover_for(self, schema: RigSchema) -> None:
+        """Cut every stream of a truncated recording at the last control tick of ``schema``
+        that every required stream reaches (found on the first read, one pass)."""
+        if self.truncated:
+            self._recover = schema
+
+    def recovery(self) -> str | None:
+        """What recovering the truncated recording cut (one line), ``None`` when not recovered."""
+        self._cap("")
+        return self._recovery
+
+    def _cap(self, topic: str) -> int | None:
+        """Rows or frames of ``topic`` kept after a recovery cut, ``None``: all."""
+        if self._recover is not None and self._keep is None:
+            from tacdata.sources.messages.recover import complete_ticks
+
+            whole = MessageEpisode(
+                self._store, episode_id=self._id, options=self._options, window=self._window
+            )
+            recovery = complete_ticks(whole, self._recover)
+            self._keep, self._recovery = recovery.keep, recovery.note
+            self._prefetched, self._notes = whole._prefetched, whole._notes
+        return None if self._keep is None else self._keep.get(topic)
+
     # -- streams ---------------------------------------------------------------------------
 
     def _check(self) -> None:
@@ -104,6 +143,9 @@ class MessageEpisode:
                 continue
             codec = "rawvideo" if kind is MessageKind.IMAGE else None
             frames = info.count if self._window is None else None
+            cap = self._cap(topic)
+            if cap is not None and frames is not None:
+                frames = min(frames, cap)
             out.append(StreamInfo(name=topic, kind=skind, path=self._store.path, frames=frames, codec=codec))
         return out
 
@@ -242,6 +284,9 @@ class MessageEpisode:
         table, backwards = builder.build(name, self._store.path)
         if backwards:
             self._notes.append(f"{name}: {backwards} rows out of time order, sorted by time")
+        cap = self._cap(name)
+        if cap is not None and cap < len(table):
+            table = _head(table, cap)
         if field is not None:
             try:
                 return select_field(table, field)
@@ -252,7 +297,7 @@ class MessageEpisode:
     def frame_times_ns(self, name: str) -> np.ndarray:
         self._video(name)
         times = self._prefetched_part(name, "times")
-        out = np.asarray(times, dtype=np.int64)
+        out = np.asarray(times[: self._cap(name)], dtype=np.int64)
         back = np.flatnonzero(np.diff(out) < 0)
         if back.size:
             self._backwards(name, int(back[0]) + 1, int(out[back[0] + 1]), int(out[back[0]]))
@@ -351,6 +396,17 @@ class MessageEpisode:
 
         ``size`` (``(width, height)``) scales every frame to that size as it is decoded.
         """
+        frames = self._frames(name, threads=threads, size=size)
+        cap = self._cap(name)
+        try:
+            for frame in frames:
+                if cap is not None and frame.index >= cap:
+                    return
+                yield frame
+        finally:
+            frames.close()
+
+    def _frames(self, name: str, *, threads: bool, size: ScaleTo | None) -> Generator[Frame, None, None]:
         _, kind = self._video(name)
         if kind is MessageKind.COMPRESSED_VIDEO:
             yield from self._iter_video_frames(name, threads=threads, size=size)
@@ -424,7 +480,10 @@ class MessageEpisode:
                 **self._context(name),
             )
         prev: int | None = None
+        cap = self._cap(name)
         for index, (_, msg, t) in enumerate(self._decoded(name)):
+            if cap is not None and index >= cap:
+                return
             codec = self._codec(name, msg, t)
             if codec not in REMUXABLE:
                 raise SourceError(
@@ -438,6 +497,13 @@ class MessageEpisode:
 
     def source_files(self) -> list[Path]:
         return self._store.files()
+
+
+def _head(table: Table, rows: int) -> Table:
+    """The first ``rows`` rows of ``table``."""
+    time_ns = table.time_ns[:rows] if table.time_ns is not None else None
+    columns = {k: v[:rows] for k, v in table.columns.items()}
+    return Table(name=table.name, path=table.path, columns=columns, time_ns=time_ns, units=table.units)
 
 
 def _pick_time(raw: RawMessage, msg: Any, source: TimeSource) -> int:

@@ -56,4 +56,4 @@ def open_bags(
         else:
             rel = bag.relative_to(path)
             base = (rel.with_suffix("") if bag.is_file() else rel).as_posix()
-        yield from split_episodes(BagStore(bag), base_id=base, options=opts)
+        yield from split_episodes(BagStore(bag, truncated=opts.truncated), base_id=base, options=opts)

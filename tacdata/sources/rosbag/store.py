@@ -3,7 +3,8 @@
 Read through ``rosbags`` without a ROS installation: a ROS 1 ``.bag`` file, a ROS 2 bag folder
 (``metadata.yaml`` with sqlite3 ``.db3`` or ``.mcap`` storage, split bags included) or a bare
 ROS 2 storage file without ``metadata.yaml``. Bags store one time per message: log time and
-publish time are the same.
+publish time are the same. A ROS 1 bag without its index (the recorder was killed) is refused,
+or under ``truncated: recover`` read chunk by chunk up to the cut (:mod:`.linear`).
 """
 
 from __future__ import annotations
@@ -15,8 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from tacdata.errors import DecodeError, SourceError
+from tacdata.sources.messages.options import TruncatedPolicy
 from tacdata.sources.messages.store import RawMessage, TopicInfo
 from tacdata.sources.rosbag.decoders import Ros1Decoders, Ros2Decoders
+from tacdata.sources.rosbag.linear import Ros1Scan, index_missing, iter_ros1, scan_ros1
 
 __all__ = ["BagStore", "is_bag"]
 
@@ -37,18 +40,25 @@ class BagStore:
 
     Args:
         path: ``.bag`` file, ROS 2 bag folder, or ROS 2 storage file (``.db3``/``.mcap``).
+        truncated: What to do with a ROS 1 bag without its index (recorder interrupted).
 
     Raises:
-        SourceError: The bag cannot be opened (missing files, bad metadata, unknown storage).
+        SourceError: The bag cannot be opened (missing files, bad metadata, unknown storage),
+            or it is truncated under ``TruncatedPolicy.ERROR``.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, truncated: TruncatedPolicy = TruncatedPolicy.ERROR) -> None:
         self._path = Path(path)
         self.ros_version = 1 if self._path.suffix == ROS1_SUFFIX else 2
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
         self._ros1 = Ros1Decoders()
         self._ros2 = Ros2Decoders()
         self._factories: list[Ros1Decoders | Ros2Decoders] = [self._ros1, self._ros2]
+        self._linear: Ros1Scan | None = None
+        self.truncated = self.ros_version == 1 and index_missing(self._path)
+        if self.truncated:
+            self._recover(truncated)
+            return
         with self._open() as reader:
             self._connections = [c._replace(owner=None) for c in reader.connections]
             self._start = _safe_int(lambda: reader.start_time)
@@ -56,6 +66,21 @@ class BagStore:
             self._count = _safe_int(lambda: reader.message_count)
             self._facts = _facts(reader, self.ros_version)
             self._plan = _storage_plan(reader) if self.ros_version == 2 else None
+
+    def _recover(self, policy: TruncatedPolicy) -> None:
+        """Read a ROS 1 bag without its index chunk by chunk, or refuse it."""
+        if policy is TruncatedPolicy.ERROR:
+            raise SourceError(
+                "ROS 1 bag is truncated: it has no index (the recorder was interrupted). Refusing a "
+                "partial recording; set the source option truncated: recover to read every complete "
+                "chunk before the cut, or repair it with `rosbag reindex`",
+                file=self._path,
+            )
+        scan = self._linear = scan_ros1(self._path)
+        self._connections = scan.connections
+        self._start, self._end, self._count = scan.start_ns, scan.end_ns, scan.message_count
+        self._facts = {"format": "rosbag1", "chunks": len(scan.chunks), "truncated": True}
+        self._plan = None
 
     def _open(self) -> Any:
         from rosbags.rosbag1 import Reader as Reader1
@@ -98,6 +123,14 @@ class BagStore:
         self, topics: Collection[str] | None = None, *, window: tuple[int, int] | None = None
     ) -> Iterator[RawMessage]:
         wanted = set(topics) if topics is not None else None
+        if self._linear is not None:
+            ids = None if wanted is None else {c.id for c in self._connections if c.topic in wanted}
+            start, stop = window if window is not None else (None, None)
+            topic = {c.id: c.topic for c in self._connections}
+            for conn, t, data in iter_ros1(self._path, self._linear, ids):
+                if (start is None or t >= start) and (stop is None or t < stop):
+                    yield RawMessage(topic[conn], conn, t, t, data)
+            return
         if self._plan is not None:
             try:
                 yield from self.messages_direct(wanted, window)
@@ -203,10 +236,20 @@ class BagStore:
         return [self._path]
 
     def notes(self) -> list[str]:
-        return [
-            f"{topic}: {n} trailing bytes after each message ignored (not part of its definition)"
-            for topic, n in sorted(self._ros1.trailing.items())
-        ] + [f"{topic}: {why}" for topic, why in sorted(self._ros2.fallbacks.items())]
+        scan = self._linear
+        cut = (
+            [f"{self._path.name}: truncated bag, {len(scan.chunks)} complete chunks read without its index"]
+            if scan is not None
+            else []
+        )
+        return (
+            cut
+            + [
+                f"{topic}: {n} trailing bytes after each message ignored (not part of its definition)"
+                for topic, n in sorted(self._ros1.trailing.items())
+            ]
+            + [f"{topic}: {why}" for topic, why in sorted(self._ros2.fallbacks.items())]
+        )
 
     def describe(self) -> dict[str, Any]:
         """Format facts for ``tacdata inspect``."""
