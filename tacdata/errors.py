@@ -26,6 +26,7 @@ __all__ = [
     "ExecutorError",
     "SchemaError",
     "SourceError",
+    "StorageFullError",
     "TacdataError",
 ]
 
@@ -178,6 +179,10 @@ class SchemaError(TacdataError):
 
 class DatasetError(TacdataError):
     """A LeRobot dataset is missing, malformed or inconsistent."""
+
+
+class StorageFullError(DatasetError):
+    """The disk filled up, or a quota or file size limit was reached, while writing (stops a run)."""
 
 
 class ExecutorError(TacdataError):

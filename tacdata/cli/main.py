@@ -2,12 +2,14 @@
 
 Exit codes: 0 success, 1 the work ran but found problems (bad episodes, failed checks),
 2 bad usage or input that stopped the run, 3 an unexpected internal error (a one-line
-message and the path of the saved traceback, never a Python traceback on the terminal).
+message and the path of the saved traceback, never a Python traceback on the terminal),
+130 / 143 stopped by SIGINT / SIGTERM (cleanly: :mod:`tacdata.interrupt`).
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -17,6 +19,7 @@ from typing import Any
 
 import typer
 
+from tacdata import interrupt
 from tacdata.cli import synth
 from tacdata.cli.common import EXIT_INTERNAL, EXIT_USAGE
 from tacdata.errors import TacdataError
@@ -39,8 +42,20 @@ class _App(typer.Typer):
     """The ``tacdata`` app: an exception no command handled ends with a line, not a traceback."""
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        interrupt.install()
         try:
             return super().__call__(*args, **kwargs)
+        except (SystemExit, KeyboardInterrupt) as exc:
+            signum = interrupt.received()
+            if signum is None or (isinstance(exc, SystemExit) and exc.code in (0, None)):
+                raise
+            typer.secho(
+                f"stopped by {signal.Signals(signum).name} before the end, cleanly; rerun the same "
+                "command to finish (ingest resumes after the episodes it had committed)",
+                err=True,
+                fg=typer.colors.RED,
+            )
+            sys.exit(128 + signum)
         except TacdataError as exc:  # a library error a command forgot to catch: still bad input
             typer.secho(f"error: {exc}", err=True, fg=typer.colors.RED)
             sys.exit(EXIT_USAGE)

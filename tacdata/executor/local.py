@@ -12,6 +12,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from multiprocessing.context import BaseContext
 from typing import Any, TypeVar
 
+from tacdata import interrupt
 from tacdata.executor import progress
 from tacdata.executor.base import Executor
 from tacdata.executor.progress import ProgressSink
@@ -129,6 +130,8 @@ class LocalExecutor(Executor):
         finally:
             run.stop()
             if pool is not None:
+                if interrupt.received() is not None:
+                    _end_workers(pool)  # SIGINT/SIGTERM: no waiting for episodes nobody will read
                 pool.shutdown(wait=True, cancel_futures=True)
             helper.join()
             if events is not None:
@@ -144,6 +147,14 @@ class LocalExecutor(Executor):
         if processes <= 0 or (self.run_ahead and workers <= 1) or not _picklable(fn, items[0]):
             return 0
         return processes
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill the pool's worker processes (what they staged is redone by the next run)."""
+    # The standard library has no public way before Python 3.14 (terminate_workers).
+    processes: dict[int, Any] = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        process.kill()
 
 
 def _ignore(event: Any) -> None:
@@ -270,7 +281,9 @@ def _feed(
             while len(running) < processes and (index := run.claim()) is not None:
                 running[pool.submit(fn, items[index])] = index
             _drain(events, run)
-            if not running:
+            if not running or run.stopped:
+                # stopped: nobody reads the running tasks' results, and a task the pool's
+                # shutdown cancelled after queueing it would never finish
                 return
             finished, _ = wait(running, timeout=_PROGRESS_POLL_S, return_when=FIRST_COMPLETED)
             _drain(events, run)

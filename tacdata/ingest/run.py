@@ -21,7 +21,8 @@ from typing import Any
 
 from tacdata.dataset.format import is_dataset
 from tacdata.dataset.reader import TacdataDataset
-from tacdata.errors import DatasetError, SourceError, TacdataError
+from tacdata.diskfull import is_storage_full, storage_full_error
+from tacdata.errors import DatasetError, SourceError, StorageFullError, TacdataError
 from tacdata.executor import Executor, LocalExecutor
 from tacdata.faults import fault_point
 from tacdata.ingest.appendable import check_appendable
@@ -112,6 +113,8 @@ def ingest(
                         warnings += [f"{source_id}: {w}" for w in outcome.warnings]
                         emit(ProgressEvent.episode(source_id, EpisodeStatus.DONE, frames=outcome.length))
                         continue
+                    if isinstance(outcome, StorageFullError):
+                        raise outcome  # the next episodes could not be written either
                     failed.append(outcome)
                     emit(ProgressEvent.episode(source_id, EpisodeStatus.FAILED))
                     if not opts.keep_going:
@@ -120,6 +123,8 @@ def ingest(
             session.commit()
         except OSError as exc:
             session.abort()
+            if is_storage_full(exc):
+                raise storage_full_error(exc, out=out) from exc
             raise DatasetError(
                 f"cannot write {out} ({exc.strerror or exc}); nothing of this run was committed since its "
                 "last commit, and a rerun resumes",

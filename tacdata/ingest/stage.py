@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tacdata.dataset.provenance import SourceFile
+from tacdata.diskfull import is_storage_full, storage_full_error
 from tacdata.errors import TacdataError
 from tacdata.executor.progress import Cancelled, report
 from tacdata.ingest.episode import StagedEpisode, stage_episode
@@ -73,6 +74,8 @@ def stage_job(job: StageJob, *, schema: RigSchema, options: IngestOptions) -> St
         raise
     except Exception as exc:
         shutil.rmtree(job.folder, ignore_errors=True)
+        if isinstance(exc, OSError) and is_storage_full(exc):  # stops the run: no episode is to blame
+            return storage_full_error(exc, out=job.folder, episode=job.reader.episode_id)
         what = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return TacdataError(
             f"unexpected error while staging ({what}); please report it", episode=job.reader.episode_id
