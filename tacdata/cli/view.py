@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 from tqdm import tqdm
 
-from tacdata.cli.common import EXIT_USAGE, fail, progress_bar
+from tacdata.cli.common import EXIT_FAILED, EXIT_USAGE, fail, progress_bar
 from tacdata.errors import TacdataError
 from tacdata.modes import HevcMode, VideoChoice
 
@@ -76,6 +76,7 @@ def view(
         raise typer.BadParameter("choose one of --save and --serve")
     prefer = video.method
     episodes = list(episode) if episode else None
+    unreadable: list[TacdataError] = []
     try:
         rig = None
         if schema is not None:
@@ -97,6 +98,7 @@ def view(
                 progress=lambda _: _advance(bar),
                 hevc=hevc,
                 plot_window=plot_window,
+                on_unreadable=lambda exc: _unreadable(exc, unreadable),
             )
     except TacdataError as exc:
         fail(exc, EXIT_USAGE)
@@ -116,7 +118,19 @@ def view(
             while True:
                 time.sleep(3600)
         except KeyboardInterrupt:
-            return
+            pass
+    if unreadable:
+        raise typer.Exit(EXIT_FAILED)
+
+
+def _unreadable(exc: TacdataError, seen: list[TacdataError]) -> None:
+    """A recording of the session that does not open: one line, and the run goes on without it."""
+    seen.append(exc)
+    typer.secho(
+        f"error: {exc} (not viewed; the episode indices count the recordings that open)",
+        err=True,
+        fg=typer.colors.RED,
+    )
 
 
 def _advance(bar: tqdm[Any]) -> None:

@@ -11,7 +11,8 @@ from tacdata.errors import SourceError, TacdataError
 from tacdata.phases.dataset import is_dataset, plan_dataset
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import RigSchema, TaskSpec, default_schema, load_schema
-from tacdata.sources import open_episodes
+from tacdata.sources.base import EpisodeReader
+from tacdata.sources.discovery import discover
 from tacdata.sources.presence import require_streams
 
 __all__ = [
@@ -81,7 +82,12 @@ def plan_sources(
     """Open every source, resolve each episode's task, and sample ``per_task`` episodes per task.
 
     LeRobot datasets (a folder with ``meta/info.json``) are read through their stored tactile
-    video features; anything else goes through :func:`tacdata.sources.open_episodes`.
+    video features; anything else goes through :func:`tacdata.sources.discovery.discover`, as
+    ingest reads it: a recording that cannot be opened (a truncated or empty MCAP, a damaged
+    bag) is a failed episode, and the others are analysed.
+
+    Raises:
+        SourceError: A source does not exist, or holds no episode at all.
     """
     plan = Plan()
     raw_rig: PhaseRig | None = None
@@ -96,7 +102,7 @@ def plan_sources(
         if raw_rig is None or rig_schema is None:
             rig_schema = resolve_schema(schema)
             raw_rig = PhaseRig.from_schema(rig_schema)
-        readers = sorted(open_episodes(path, schema=rig_schema), key=lambda r: r.episode_id)
+        readers = _raw_readers(path, rig_schema, plan)
         # a recording of another rig is refused for the tactile / gripper streams it lacks first
         needed = [v.stream for v in rig_schema.tactile_views] + [rig_schema.gripper.stream]
         for reader in readers:
@@ -111,6 +117,23 @@ def plan_sources(
         plan.sampling = sampling_counts(plan.jobs, per_task, rule=sampling)
         plan.jobs = select_per_task(plan.jobs, per_task, rule=sampling)
     return plan
+
+
+def _raw_readers(path: Path, schema: RigSchema, plan: Plan) -> list[EpisodeReader]:
+    """The episodes under a raw source; recordings that do not open become failures of ``plan``."""
+    try:
+        found = discover(path, schema)
+    except TacdataError as exc:
+        if not path.is_file():
+            raise  # a missing path or a folder with no recording: bad usage, not a bad episode
+        plan.failures.append(EpisodeFailure.of(str(path), exc.episode or path.stem, exc))
+        return []
+    for error in found.failed:
+        plan.failures.append(EpisodeFailure.of(str(path), error.episode, error))
+    plan.warnings += [f"skipped {item}" for item in found.skipped]
+    if not found.readers and not found.failed:
+        raise SourceError(f"no episodes found under {path}", file=path)
+    return sorted(found.readers, key=lambda r: r.episode_id)
 
 
 def stride_indices(length: int, n: int, rule: SamplingRule = SamplingRule.STRIDE) -> list[int]:

@@ -50,6 +50,7 @@ def view(
     progress: Callable[[EpisodeLog], None] | None = None,
     hevc: HevcMode | str = "auto",
     plot_window: float | None = None,
+    on_unreadable: Callable[[TacdataError], None] | None = None,
 ) -> list[EpisodeLog]:
     """Log the chosen episodes of ``source`` to an ``.rrd`` file, a served viewer or a spawned one.
 
@@ -74,6 +75,10 @@ def view(
             ``auto`` is ``av1`` with ``serve`` and ``keep`` otherwise. Where HEVC is kept for
             a file or a web viewer, the episode's notes say so.
         plot_window: Seconds of every plot around the time cursor; ``None``: the episode.
+        on_unreadable: Called with the error of each recording in a raw session folder that
+            cannot be opened (a truncated or empty MCAP, a damaged bag); the others are
+            viewed, their indices counting only them. ``None``: such a recording stops the
+            call with its error, before any output.
 
     Raises:
         TacdataError: More than one of ``save``, ``serve``, ``spawn`` was given, or an episode
@@ -89,7 +94,9 @@ def view(
     wanted = list(episodes) if episodes is not None else [0]
     mode = HevcMode(hevc)
     to_av1 = mode is HevcMode.AV1 or (mode is HevcMode.AUTO and serve)
-    options = _Options(prefer=prefer, phases=phases, schema=schema, hevc_to_av1=to_av1)
+    options = _Options(
+        prefer=prefer, phases=phases, schema=schema, hevc_to_av1=to_av1, on_unreadable=on_unreadable
+    )
     loggers = list(_episode_loggers(source, wanted, options))  # bad input fails before any output
     sink = _Sink(save=save, serve=serve, grpc_port=grpc_port, web_port=web_port)
     logs: list[EpisodeLog] = []
@@ -118,6 +125,7 @@ class _Options:
     phases: bool
     schema: RigSchema | None
     hevc_to_av1: bool
+    on_unreadable: Callable[[TacdataError], None] | None = None
 
 
 def _note_hevc(log: EpisodeLog, *, serve: bool) -> None:
@@ -144,12 +152,17 @@ def _episode_loggers(source: Path, wanted: list[int], options: _Options) -> Iter
             yield ds.episode_id(index), _bind_dataset(ds, index, options)
         return
     from tacdata.schema import default_schema
-    from tacdata.sources import open_episodes
+    from tacdata.sources.discovery import discover
 
-    # The schema's reader options (time sources, episode marker) place every stream exactly
-    # as ingest does.
+    # Discovered as ingest discovers them, with the schema's reader options (time sources,
+    # episode marker): every stream is placed exactly as ingest places it.
     schema = options.schema or default_schema()
-    readers = list(open_episodes(source, schema=schema))
+    found = discover(source, schema)
+    for exc in found.failed:
+        if options.on_unreadable is None:
+            raise exc
+        options.on_unreadable(exc)
+    readers = found.readers
     if not readers:
         raise SourceError(
             "no episodes found: not a LeRobot dataset (no meta/info.json) and no raw recording "

@@ -61,6 +61,11 @@ class McapStore:
                 tail = f.read(len(MAGIC))
         except OSError as exc:
             raise SourceError(f"cannot read MCAP file ({exc})", file=self._path) from exc
+        if size == 0:
+            raise SourceError(
+                "MCAP file is empty (0 bytes: the recorder wrote nothing); remove it or record it again",
+                file=self._path,
+            )
         if head != MAGIC:
             raise SourceError(
                 f"not an MCAP file (starts with {head[:8]!r}, expected the MCAP magic)", file=self._path
