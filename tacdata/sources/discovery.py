@@ -140,14 +140,21 @@ def _walk(root: Path, found: Discovery) -> Iterator[tuple[Path, list[str]]]:
 def _each_recording(root: Path, schema: RigSchema, found: Discovery, whole: TacdataError) -> None:
     """Open every recording under ``root`` on its own; the bad ones become failed episodes."""
     from tacdata.sources.mcap.source import discover_mcap
+    from tacdata.sources.messages.episode import MessageEpisode
     from tacdata.sources.rosbag.source import discover_bags
 
     recordings = discover_bags(root) if schema.source.layout.value == "rosbag" else discover_mcap(root)
     if not recordings:
         raise whole
     for recording in recordings:
-        episode = recording.relative_to(root).as_posix()
+        rel = recording.relative_to(root)
+        episode = (rel.with_suffix("") if recording.is_file() else rel).as_posix()  # as its reader names it
         try:
-            found.readers += list(open_episodes(recording, schema=schema))
+            readers = list(open_episodes(recording, schema=schema))
         except TacdataError as exc:
             found.failed.append(exc.with_context(episode=episode, file=str(recording)))
+            continue
+        for reader in readers:  # named as opening the whole folder names them
+            if isinstance(reader, MessageEpisode) and rel.parent != Path():
+                reader.place_under(rel.parent.as_posix())
+        found.readers += readers

@@ -123,6 +123,7 @@ def export_rosbag(
     images: ImageMode = "mixed",
     split: bool = False,
     marker: Literal["bool", "string"] = "bool",
+    chunk_size: int = 1024 * 1024,
 ) -> list[Path]:
     """Write the folder session under ``session`` as bags under ``out``; return the bags written.
 
@@ -134,6 +135,8 @@ def export_rosbag(
         images: ``mixed`` (raw, JPEG and H.265 packets) or ``packets`` (every camera as packets).
         split: One bag for the whole session, episodes delimited by ``/episode`` markers.
         marker: Marker message type when ``split``: ``std_msgs/Bool`` or ``std_msgs/String``.
+        chunk_size: ROS 1: uncompressed bytes per chunk (smaller chunks: finer recovery of a cut
+            bag; ``rosbag record`` writes 768 KiB).
     """
     codec = RosMessages(ros_version)
     suffix = ".bag" if ros_version == 1 else ""
@@ -144,12 +147,17 @@ def export_rosbag(
         images=images,
         split=split,
         marker=marker,
-        write=lambda target, messages: _write_bag(target, messages, codec, ros_version, storage),
+        write=lambda target, messages: _write_bag(target, messages, codec, ros_version, storage, chunk_size),
     )
 
 
 def _write_bag(
-    target: Path, messages: Iterator[Outgoing], codec: RosMessages, ros_version: int, storage: str
+    target: Path,
+    messages: Iterator[Outgoing],
+    codec: RosMessages,
+    ros_version: int,
+    storage: str,
+    chunk_size: int,
 ) -> None:
     """Write messages to a new bag at ``target`` (replacing nothing: it must not exist)."""
     if target.exists():
@@ -159,6 +167,7 @@ def _write_bag(
 
         writer: Any = Writer1(target)
         writer.set_compression(Writer1.CompressionFormat.LZ4)
+        writer.chunk_threshold = chunk_size
     else:
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as Writer2

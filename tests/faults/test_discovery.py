@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -33,11 +34,11 @@ def test_folder_session_with_strays_loops_and_a_dataset_inside(
         assert name in skipped
 
 
-def test_keep_going_over_a_truncated_and_an_empty_mcap(tiny_raw: Path, tmp_path: Path) -> None:
-    from tacdata.synth.export_mcap import export_mcap
-
+def test_keep_going_over_a_truncated_and_an_empty_mcap(
+    tiny_recordings: dict[str, Path], tmp_path: Path
+) -> None:
     exported = tmp_path / "mcap"
-    export_mcap(tiny_raw, exported, encoding="ros2")
+    shutil.copytree(tiny_recordings["mcap"], exported)
     files = sorted(exported.rglob("*.mcap"))
     assert len(files) == 3
     data = files[1].read_bytes()
@@ -50,3 +51,47 @@ def test_keep_going_over_a_truncated_and_an_empty_mcap(tiny_raw: Path, tmp_path:
     assert len(written) == 2 and all(files[1].stem not in w for w in written)
     assert len(result.failed) == 2
     assert result.error_report is not None and result.error_report.is_file()
+
+
+def test_phases_and_view_go_on_past_a_truncated_mcap(
+    tiny_recordings: dict[str, Path], tmp_path: Path
+) -> None:
+    from typer.testing import CliRunner
+
+    from tacdata.cli.main import app
+
+    root = tmp_path / "mcap"
+    shutil.copytree(tiny_recordings["mcap"], root)
+    files = sorted(root.rglob("*.mcap"))
+    bad = files[1]
+    bad.write_bytes(bad.read_bytes()[:5000])  # cut inside its first chunk
+    ids = [f.relative_to(root).with_suffix("").as_posix() for f in files]
+    bad_id = ids[1]
+    schema = ["--schema", "flexiv_intac_mcap"]
+    runner = CliRunner()
+
+    q2 = tmp_path / "q2"
+    done = runner.invoke(
+        app, ["phases", str(root), "--out", str(q2), *schema, "--no-figures", "--workers", "1"]
+    )
+    assert done.exit_code == 1, done.output  # ran, and found a bad episode
+    summary = json.loads((q2 / "summary.json").read_text())
+    assert (summary["episodes"], summary["episodes_failed"]) == (2, 1)
+    (error,) = json.loads((q2 / "errors.json").read_text())
+    assert error["episode"] == bad_id and error["file"] == str(bad)
+    assert "set the source option truncated: recover" in error["message"]
+    assert f"{bad_id}: MCAP file is truncated" in (q2 / "report.md").read_text()
+
+    rrd = tmp_path / "two.rrd"
+    shown = runner.invoke(
+        app, ["view", str(root), *schema, "--save", str(rrd), "-e", "0", "-e", "1", "--no-phases"]
+    )
+    assert shown.exit_code == 1, shown.output
+    (line,) = [ln for ln in shown.output.splitlines() if ln.startswith("error:")]
+    assert f"file {bad}: MCAP file is truncated" in line and "truncated: recover" in line
+    viewed = [ln.split(":")[0] for ln in shown.output.splitlines() if " steps, " in ln]
+    assert viewed == [
+        files[0].relative_to(root).with_suffix("").as_posix(),
+        files[2].relative_to(root).with_suffix("").as_posix(),
+    ]
+    assert rrd.stat().st_size > 0

@@ -98,6 +98,10 @@ class MessageEpisode:
         """Recoveries applied while reading this episode (store-level ones included)."""
         return list(dict.fromkeys([*self._store.notes(), *self._notes]))
 
+    def place_under(self, folder: str) -> None:
+        """Prefix the episode id with ``folder`` (its recording's folder within the session)."""
+        self._id = f"{folder}/{self._id}"
+
     @property
     def truncated(self) -> bool:
         """Whether the recording was cut short (and is read up to the cut)."""
