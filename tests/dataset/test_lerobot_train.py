@@ -2,10 +2,11 @@
 
 LeRobot 0.4.4's own training path in a fresh process, with its default video backend
 (torchcodec, loadable through ``tacdata torchcodec``'s folder of PyAV's FFmpeg libraries):
-``make_dataset`` on a real ``TrainPipelineConfig`` (ACT: its action-chunk delta timestamps,
-pretrained backbone off, offline), a ``DataLoader`` batch built as ``lerobot-train`` builds
-it (worker processes decode), then ``lerobot_train.train`` (what the ``lerobot-train``
-command runs) for two optimiser steps on CPU. The ACT model is shrunk to keep it fast.
+the ``TrainPipelineConfig`` that ``lerobot-train``'s arguments parse to (ACT: its action-chunk
+delta timestamps, pretrained backbone off, offline), ``make_dataset`` on it and a
+``DataLoader`` batch built as ``lerobot-train`` builds it (worker processes decode), then the
+``lerobot-train`` command itself (its console-script entry point, ``lerobot_train.main``, with
+the same arguments) for two optimiser steps on CPU. The ACT model is shrunk to keep it fast.
 """
 
 from __future__ import annotations
@@ -26,32 +27,42 @@ from tacdata.video.torchcodec_libs import link_libs
 CHUNK = 4
 BATCH = 2
 
-_TRAIN = f"""
+#: ``lerobot-train``'s command line (ACT shrunk: a 32-wide transformer; ResNet-18 untrained).
+ARGS = (
+    "--dataset.repo_id=t/tacdata",
+    "--policy.type=act",
+    "--policy.device=cpu",
+    "--policy.pretrained_backbone_weights=null",
+    "--policy.push_to_hub=false",
+    f"--policy.chunk_size={CHUNK}",
+    f"--policy.n_action_steps={CHUNK}",
+    "--policy.dim_model=32",
+    "--policy.dim_feedforward=64",
+    "--policy.n_heads=2",
+    "--policy.n_encoder_layers=1",
+    "--policy.n_decoder_layers=1",
+    "--policy.n_vae_encoder_layers=1",
+    "--policy.latent_dim=8",
+    "--steps=2",
+    f"--batch_size={BATCH}",
+    "--num_workers=2",
+    "--log_freq=1",
+    "--eval_freq=0",
+    "--save_checkpoint=false",
+    "--wandb.enable=false",
+)
+
+_TRAIN = """
 import json, sys
-from pathlib import Path
+import draccus
 import torch
-from lerobot.configs.default import DatasetConfig, WandBConfig
 from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets.factory import make_dataset
-from lerobot.policies.act.configuration_act import ACTConfig
-from lerobot.scripts.lerobot_train import train
+from lerobot.scripts import lerobot_train
 
-root, out = sys.argv[1], Path(sys.argv[2])
-
-def config(run):
-    # what `lerobot-train --dataset.repo_id=t/tacdata --dataset.root=ROOT --policy.type=act ...` parses to
-    policy = ACTConfig(
-        device="cpu", pretrained_backbone_weights=None, push_to_hub=False, chunk_size={CHUNK},
-        n_action_steps={CHUNK}, dim_model=32, dim_feedforward=64, n_heads=2, n_encoder_layers=1,
-        n_decoder_layers=1, n_vae_encoder_layers=1, latent_dim=8,
-    )
-    return TrainPipelineConfig(
-        dataset=DatasetConfig(repo_id="t/tacdata", root=root), policy=policy, output_dir=out / run,
-        steps=2, batch_size={BATCH}, num_workers=2, log_freq=1, eval_freq=0, save_checkpoint=False,
-        wandb=WandBConfig(enable=False),
-    )
-
-cfg = config("loader")
+out, args = sys.argv[1], sys.argv[2:]
+# the configuration lerobot-train parses from these arguments, and its data path
+cfg = draccus.parse(config_class=TrainPipelineConfig, args=[*args, f"--output_dir={out}/loader"])
 cfg.validate()
 dataset = make_dataset(cfg)
 # as lerobot-train builds it (ACT has no drop_n_last_frames: shuffled, no sampler)
@@ -61,17 +72,19 @@ loader = torch.utils.data.DataLoader(
 )
 batch = next(iter(loader))
 canvas = batch["observation.images.canvas"]
-print(json.dumps({{
+print(json.dumps({
     "backend": dataset.video_backend,
     "delta_timestamps": dataset.delta_timestamps,
-    "shapes": {{k: list(v.shape) for k, v in batch.items() if isinstance(v, torch.Tensor)}},
+    "shapes": {k: list(v.shape) for k, v in batch.items() if isinstance(v, torch.Tensor)},
     "index": batch["index"].tolist(),
     "action": batch["action"].tolist(),
     "action_is_pad": batch["action_is_pad"].tolist(),
     "canvas_range": [float(canvas.min()), float(canvas.max()), float(canvas.std())],
-}}))
+}))
 sys.stdout.flush()
-train(config("train"))
+# then the lerobot-train command itself (its console-script entry point, same arguments)
+sys.argv = ["lerobot-train", *args, f"--output_dir={out}/train"]
+lerobot_train.main()
 """
 
 
@@ -83,7 +96,7 @@ def test_lerobot_train_loads_batches_and_trains_two_steps_with_default_backend(
     env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
     env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (str(folder), env.get("LD_LIBRARY_PATH")) if p)
     run = subprocess.run(
-        [sys.executable, "-c", _TRAIN, str(root), str(tmp_path / "outputs")],
+        [sys.executable, "-c", _TRAIN, str(tmp_path / "outputs"), *ARGS, f"--dataset.root={root}"],
         env=env,
         capture_output=True,
         text=True,
