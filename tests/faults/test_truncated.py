@@ -43,6 +43,14 @@ def test_truncated_recording_recovers_to_its_last_complete_tick(
     with pytest.raises(SourceError, match=refused):
         ingest([cut], schema=load_schema(SCHEMAS[fmt]), out=tmp_path / "refused", workers=1)
 
+    from typer.testing import CliRunner
+
+    from tacdata.cli.main import app
+
+    inspected = CliRunner().invoke(app, ["inspect", str(cut)])  # reports the cut, reads up to it
+    defect = "the file does not end with an MCAP footer" if fmt == "mcap" else "the bag has no index"
+    assert f"ERROR: truncated: {defect}" in inspected.output, inspected.output
+
     out = tmp_path / "recovered"
     result = ingest([cut], schema=_recovering(SCHEMAS[fmt]), out=out, workers=1)
     (written,) = result.written
@@ -66,3 +74,24 @@ def test_truncated_recording_recovers_to_its_last_complete_tick(
     names = [f"position/{j}" for j in ("j1", "j2", "j3", "j4", "j5", "j6", "j7", "gripper")]
     expected = full.matrix(names)[: written.frames].astype(np.float32)
     np.testing.assert_array_equal(state, expected)  # the recording's own rows, up to the cut
+
+
+def test_session_recording_cut_mid_episode_recovers_its_last_episode(tiny_raw: Path, tmp_path: Path) -> None:
+    """One MCAP of the whole session split at ``/episode`` markers, the recorder killed in the last."""
+    from tacdata.sources.discovery import discover
+    from tacdata.synth.export_mcap import export_mcap
+
+    (src,) = export_mcap(tiny_raw, tmp_path / "session", encoding="ros2", split=True, chunk_size=32_768)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(src.read_bytes()[: src.stat().st_size * 9 // 10])
+    doc = copy.deepcopy(_recovering("flexiv_intac_mcap").document)
+    doc["source"]["episode_marker"] = "/episode"
+    readers = discover(cut, schema_from_dict(doc)).readers
+    assert len(readers) == 3  # the last one started, never stopped: recovered, not refused
+    last = readers[-1]
+    note = last.recovery()  # type: ignore[attr-defined]
+    assert note is not None and RECOVERED in note
+    ticks = int(note.split(": ")[1].split(" of the")[0])
+    assert len(last.read_table("/joint_states")) == ticks
+    assert len(last.frame_times_ns("/cameras/left_wrist_left_tactile")) == ticks  # type: ignore[arg-type]
+    assert all(r.recovery() is None for r in readers[:2])  # type: ignore[attr-defined]

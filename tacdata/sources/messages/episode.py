@@ -38,7 +38,10 @@ from tacdata.video.scale import ScaleTo, resize_image
 if TYPE_CHECKING:
     from tacdata.schema.model import RigSchema
 
-__all__ = ["MessageEpisode"]
+__all__ = ["OPEN_END", "MessageEpisode"]
+
+#: End of the log-time window of an episode that runs to the end of its recording.
+OPEN_END = 2**63 - 1
 
 
 class MessageEpisode:
@@ -110,8 +113,8 @@ class MessageEpisode:
     def recover_for(self, schema: RigSchema) -> None:
         """Cut every stream of a truncated recording at the last control tick of ``schema``
         that every required stream reaches (found on the first read, one pass)."""
-        if self.truncated:
-            self._recover = schema
+        if self.truncated and (self._window is None or self._window[1] == OPEN_END):
+            self._recover = schema  # the episode the cut went through (not one stopped before it)
 
     def recovery(self) -> str | None:
         """What recovering the truncated recording cut (one line), ``None`` when not recovered."""

@@ -10,9 +10,9 @@ reads fail, so it can never be ingested half-recorded.
 from __future__ import annotations
 
 from tacdata.errors import SourceError
-from tacdata.sources.messages.episode import MessageEpisode
+from tacdata.sources.messages.episode import OPEN_END, MessageEpisode
 from tacdata.sources.messages.fields import get
-from tacdata.sources.messages.options import SourceOptions
+from tacdata.sources.messages.options import SourceOptions, TruncatedPolicy
 from tacdata.sources.messages.store import MessageStore
 from tacdata.sources.messages.types import normalize_type
 
@@ -76,11 +76,13 @@ def split_episodes(store: MessageStore, *, base_id: str, options: SourceOptions)
             episodes.append(_episode(store, base_id, len(episodes), options, (start, t + 1)))
             start = None
     if start is not None:
-        defect = (
+        defect: str | None = (
             f"episode starts at t={(start - store.start_ns()) / 1e9:.3f}s but the recording ends before its "
             f"stop marker on {marker}: the episode is incomplete and is not read"
         )
-        episodes.append(_episode(store, base_id, len(episodes), options, (start, 2**63 - 1), defect))
+        if getattr(store, "truncated", False) and options.truncated is TruncatedPolicy.RECOVER:
+            defect = None  # the recorder was killed mid-episode: recovered up to its last complete tick
+        episodes.append(_episode(store, base_id, len(episodes), options, (start, OPEN_END), defect))
     if not episodes:
         raise SourceError(
             f"marker topic {marker!r} starts no episode ({len(events)} marker messages)",
