@@ -9,11 +9,14 @@ their files allow, and says precisely what is missing.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from tacdata.canvas import CanvasLayout
 from tacdata.dataset.features import VideoFeature, VideoKind
@@ -238,6 +241,34 @@ class TacdataDataset:
                 file=self.root / EPISODES_DIR,
             ) from exc
         return self.root / rel
+
+    def rows(self, episode: Episode, columns: Sequence[str] | None = None) -> pa.Table:
+        """The episode's rows of its data file, in frame order (``columns``: only those).
+
+        Raises:
+            DatasetError: The file is unreadable, or holds another number of the episode's rows
+                than its metadata says.
+        """
+        path = self.data_path(episode)
+        wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
+        try:
+            table = pq.read_table(path, columns=wanted, filters=[("episode_index", "==", episode.index)])
+        except (OSError, pa.ArrowException) as exc:
+            raise DatasetError(
+                f"cannot read the episode's data file ({exc})", file=path, episode=episode.episode_id
+            ) from exc
+        if table.num_rows != episode.length:
+            raise DatasetError(
+                f"the data file holds {table.num_rows} rows of the episode but meta/episodes says "
+                f"{episode.length}; the dataset is inconsistent (run `tacdata check`)",
+                file=path,
+                episode=episode.episode_id,
+            )
+        if "frame_index" in table.column_names:
+            table = table.sort_by("frame_index")
+        if columns is not None and "frame_index" not in columns:
+            table = table.drop_columns(["frame_index"])
+        return table
 
     def data_paths(self) -> list[Path]:
         """Every data parquet file, sorted."""

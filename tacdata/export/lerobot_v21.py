@@ -206,14 +206,7 @@ def _write_rows(source: TacdataDataset, ep: Episode, target: Path) -> None:
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    table = pq.read_table(source.data_path(ep), filters=[("episode_index", "=", ep.index)])
-    table = table.sort_by("frame_index")
-    if table.num_rows != ep.length:
-        raise DatasetError(
-            f"the data file holds {table.num_rows} rows of the episode, its metadata says {ep.length}",
-            file=source.data_path(ep),
-            episode=ep.episode_id,
-        )
+    table = source.rows(ep)
     if pc.min(table["index"]).as_py() != ep.start:
         raise DatasetError("the episode's rows do not start at its dataset_from_index", episode=ep.episode_id)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -99,22 +99,8 @@ class DatasetSource:
 
     def frames(self, index: int) -> pl.DataFrame:
         """The episode's rows of ``data/`` (numeric features), in frame order."""
-        row = self._row(index)
-        path = self.root / self.info["data_path"].format(
-            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
-        )
-        try:
-            data = pl.read_parquet(path).filter(pl.col("episode_index") == index).sort("frame_index")
-        except (OSError, pl.exceptions.PolarsError) as exc:
-            raise DatasetError(f"cannot read the episode's data file ({exc})", file=path) from exc
-        if data.height != row["length"]:
-            raise DatasetError(
-                f"episode {index} has {data.height} rows in {path.name} but meta/episodes says "
-                f"{row['length']}; the dataset is inconsistent (run `tacdata check`)",
-                file=path,
-                episode=self.episode_id(index),
-            )
-        return data
+        self.check_index(index)
+        return pl.DataFrame(self.dataset.rows(self.dataset.episode(index)))
 
     def numeric_columns(self, data: pl.DataFrame) -> dict[str, dict[str, np.ndarray]]:
         """Each numeric feature as ``{value name: (N,) array}`` (names from ``info.json``)."""

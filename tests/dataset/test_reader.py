@@ -50,6 +50,10 @@ def test_reads_layout_videos_episodes_segments_and_provenance(
     segment = ds.segment(ep, "observation.images.canvas")
     assert segment.path.is_file() and segment.stop_s > segment.start_s > 0
     assert ds.data_path(ep).is_file()
+    rows = ds.rows(ep, ["action"])  # the episode's rows alone, in frame order
+    assert rows.column_names == ["action"] and rows.num_rows == ep.length
+    frames = ds.rows(ep)["frame_index"].to_pylist()
+    assert frames == list(range(ep.length))
     written = {w.episode_index: w.source_id for w in result.written}
     for e in ds.episodes:
         prov = ds.provenance(e)
