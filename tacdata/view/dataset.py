@@ -10,7 +10,6 @@ episode's provenance and alignment report.
 from __future__ import annotations
 
 import json
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +20,9 @@ import rerun as rr
 from tacdata.canvas import CanvasLayout
 from tacdata.dataset.features import VideoKind
 from tacdata.dataset.reader import TacdataDataset
-from tacdata.errors import DatasetError, TacdataError
+from tacdata.errors import TacdataError
 from tacdata.schema import RigSchema
 from tacdata.sources.base import EpisodeReader
-from tacdata.video.segment import video_segment
 from tacdata.view.document import log_documents, markdown_table
 from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
 from tacdata.view.plots import dataset_plots
@@ -61,36 +59,13 @@ class DatasetSource:
         """The rig schema the dataset was ingested with (``None`` for other datasets)."""
         return self.dataset.schema
 
-    @cached_property
-    def episodes(self) -> pl.DataFrame:
-        """``meta/episodes`` without the per-episode statistics, sorted by episode index."""
-        files = sorted((self.root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
-        if not files:
-            raise DatasetError(
-                "no meta/episodes/*.parquet: the dataset is empty or was not finalised (LeRobot writes "
-                "the episode index only in finalize())",
-                file=self.root / "meta" / "episodes",
-            )
-        frames = [pl.read_parquet(f, columns=_episode_columns(f)) for f in files]
-        return pl.concat(frames, how="diagonal_relaxed").sort("episode_index")
-
     def check_index(self, index: int) -> None:
-        """Raise unless ``index`` is an episode of the dataset."""
-        have = self.episodes["episode_index"].to_list()
-        if index not in have:
-            raise DatasetError(
-                f"episode {index} does not exist; the dataset has {len(have)} episodes "
-                f"(episode_index {min(have)}-{max(have)})",
-                file=self.root,
-            )
+        """Raise unless ``index`` is an episode of the dataset (the owner's message names the range)."""
+        self.dataset.episode(index)
 
     def episode_id(self, index: int) -> str:
         """``episode_NNNNNN`` (the raw source id is in the metadata document)."""
         return f"episode_{index:06d}"
-
-    def _row(self, index: int) -> dict[str, Any]:
-        self.check_index(index)
-        return self.episodes.filter(pl.col("episode_index") == index).row(0, named=True)
 
     def _tacdata_episode(self, index: int) -> dict[str, Any]:
         """The episode's provenance as a plain record (empty when not kept)."""
@@ -99,7 +74,6 @@ class DatasetSource:
 
     def frames(self, index: int) -> pl.DataFrame:
         """The episode's rows of ``data/`` (numeric features), in frame order."""
-        self.check_index(index)
         return pl.DataFrame(self.dataset.rows(self.dataset.episode(index)))
 
     def numeric_columns(self, data: pl.DataFrame) -> dict[str, dict[str, np.ndarray]]:
@@ -147,22 +121,19 @@ class DatasetSource:
 
         ``hevc_to_av1`` re-encodes HEVC videos (copied tactile streams) to AV1.
         """
-        row = self._row(index)
+        episode = self.dataset.episode(index)
         data = self.frames(index)
         n = data.height
         clock = SampleTimes(
             data["frame_index"].to_numpy().astype(np.int64), SampleTimes.regular(n, self.fps).time_ns
         )
-        tasks = row.get("tasks") or []
-        log = EpisodeLog(
-            episode=self.episode_id(index), frames=n, fps=self.fps, instruction=str(tasks[0]) if tasks else ""
-        )
+        log = EpisodeLog(episode=self.episode_id(index), frames=n, fps=self.fps, instruction=episode.task)
         log.clock = clock
         sources = {k: (cols, clock) for k, cols in self.numeric_columns(data).items()}
         specs = dataset_plots(self.schema) if self.schema is not None else []
         log.series += log_plots(rec, sources, specs, other_root=f"{PLOTS}/other", extents=log.extents)
         for key in self.video_keys():
-            where = video_segment(self.root, self.info, row, key, fps=self.fps)
+            where = self.dataset.segment(episode, key)
             if not where.path.is_file():  # the numbers are still worth seeing
                 log.notes.append(f"{key}: video file {where.path} is missing; not shown")
                 continue
@@ -275,9 +246,3 @@ def _matrix(column: pl.Series) -> np.ndarray:
             out[i, : len(row)] = np.asarray(row, dtype=np.float64)
     return out
 
-
-def _episode_columns(path: Path) -> list[str]:
-    """Columns of a meta/episodes file other than the (large) per-episode statistics."""
-    import pyarrow.parquet as pq
-
-    return [c for c in pq.read_schema(path).names if not c.startswith("stats/")]

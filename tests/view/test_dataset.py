@@ -7,7 +7,6 @@ from pathlib import Path
 
 import av
 import numpy as np
-import polars as pl
 import pytest
 import rerun as rr
 
@@ -29,7 +28,7 @@ def second_episode(view_dataset: Dataset, tmp_path_factory: pytest.TempPathFacto
 
 def _video_file(root: Path, key: str, index: int) -> tuple[Path, float]:
     src = DatasetSource(root)
-    row = src.episodes.filter(pl.col("episode_index") == index).row(0, named=True)
+    row = src.dataset.episode(index).row
     path = root / src.info["video_path"].format(
         video_key=key,
         chunk_index=row[f"videos/{key}/chunk_index"],
