@@ -124,9 +124,11 @@ def run_phases(
         decode_threads: Let each decoder use several threads.
         figures: Also draw the figures.
         write_back: Add per-frame ``c_t``, kept mask and phase labels to each dataset source.
-        progress: Called with each episode's outcome as it finishes.
+        progress: Called with each episode's outcome as it finishes (first with each episode
+            that failed to open).
         warn: Called with each warning (GOP too short, canvas only, ...).
-        on_plan: Called with the number of episodes to analyse, before the first one starts.
+        on_plan: Called with the number of episodes (to analyse, or failed to open) before
+            the first one starts.
         executor: Where episodes are analysed (:mod:`tacdata.executor`, e.g. a Ray cluster);
             ``None``: ``workers`` local processes.
 
@@ -143,8 +145,11 @@ def run_phases(
     for message in plan.warnings:
         if warn is not None:
             warn(message)
-    if on_plan is not None:
-        on_plan(len(plan.jobs))
+    if on_plan is not None:  # episodes that failed to open count as done, each reported now
+        on_plan(len(plan.jobs) + len(plan.failures))
+    if progress is not None:
+        for failure in plan.failures:
+            progress(failure)
     outcomes = iter_outcomes(
         plan.jobs,
         options=options,

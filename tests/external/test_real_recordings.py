@@ -196,6 +196,12 @@ def test_phases_refuse_a_recording_without_tactile_streams_for_them(external: Pa
     message = json.dumps(failed)
     assert "missing topic '/cameras/left_wrist_left_tactile'" in message
     assert "language_instruction" not in message
+    # the console names the failure too, not only errors.json
+    args = ["phases", str(bag), "--schema", "flexiv_intac_rosbag", "--out", str(tmp_path / "c")]
+    cli = runner.invoke(app, args)
+    assert cli.exit_code == 1
+    assert "failed: " in cli.output and "missing topic '/cameras/left_wrist_left_tactile'" in cli.output
+    assert "1 failed" in cli.output
 
 
 def test_a_rate_clock_spans_the_streams_that_exist(external: Path, tmp_path: Path) -> None:
