@@ -161,6 +161,7 @@ class _Session:
         self.txn: Transaction | None = None
         self.writer: DatasetWriter | None = None
         self.since = 0.0
+        self.staged: list[Path] = []  # staging folders of the episodes appended since the last commit
 
     def append(self, staged: StagedEpisode) -> int:
         if self.writer is None:
@@ -171,6 +172,7 @@ class _Session:
             )
             self.since = time.monotonic()
         index = self.writer.append(staged)
+        self.staged.append(staged.folder)
         if time.monotonic() - self.since >= self.opts.commit_every_s:
             self.commit()
         return index
@@ -184,12 +186,16 @@ class _Session:
         self.fresh = False
         self.writer = None
         self.txn = None
+        for folder in self.staged:  # in the dataset now: a rerun skips them, so free their room
+            shutil.rmtree(folder, ignore_errors=True)
+        self.staged = []
 
     def abort(self) -> None:
         if self.txn is not None:
             self.txn.abort()
         self.writer = None
         self.txn = None
+        self.staged = []  # kept: a rerun appends them again without staging them again
 
 
 def _on_shared_filesystem(got: StagedEpisode | TacdataError, job: StageJob) -> StagedEpisode | TacdataError:

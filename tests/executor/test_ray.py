@@ -99,8 +99,9 @@ def test_resume_after_driver_crash_redoes_no_staged_episode(
             [raw_session], schema=default_schema(), out=out, options=OPTIONS, executor=crash, commit_every_s=0
         )
     staging = sidecar(out, "staging")
+    # staged before the crash but not committed (a commit frees its episodes' staging)
     staged_before = {p.parent.name for p in staging.glob("*/staged.pkl")}
-    assert len(staged_before) >= 2  # the two committed, and any finished before the crash
+    assert len(staged_before) <= 3
     log = tmp_path / "log"
     log.mkdir()
     probe = Wrapped(RayExecutor(), partial(Probe, log=log))
@@ -109,7 +110,7 @@ def test_resume_after_driver_crash_redoes_no_staged_episode(
     reran = {p.name: p.read_text() for p in log.iterdir()}
     assert len(reran) == 3
     n_reused = sum(v == "reused" for v in reran.values())
-    assert n_reused == len(staged_before) - 2, (reran, staged_before)
+    assert n_reused == len(staged_before), (reran, staged_before)
     assert_same_dataset(out, local_dataset, layout=False)
 
 
