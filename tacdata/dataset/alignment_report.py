@@ -15,6 +15,13 @@ from typing import Any
 __all__ = ["AlignmentReport", "ClockReport", "StreamReport", "TableReport"]
 
 
+def _records(value: Any) -> dict[str, Mapping[str, Any]]:
+    """The mapping entries of a stored ``{name: record}`` (anything else in it skipped)."""
+    if not isinstance(value, Mapping):
+        return {}
+    return {str(k): v for k, v in value.items() if isinstance(v, Mapping)}
+
+
 def _float(value: Any) -> float:
     return float(value) if value is not None else 0.0
 
@@ -166,6 +173,6 @@ class AlignmentReport:
         clock = doc.get("clock")
         return cls(
             clock=ClockReport.from_dict(clock) if isinstance(clock, Mapping) else None,
-            tables={str(k): TableReport.from_dict(v) for k, v in (doc.get("tables") or {}).items()},
-            streams={str(k): StreamReport.from_dict(v) for k, v in (doc.get("streams") or {}).items()},
+            tables={str(k): TableReport.from_dict(v) for k, v in _records(doc.get("tables")).items()},
+            streams={str(k): StreamReport.from_dict(v) for k, v in _records(doc.get("streams")).items()},
         )

@@ -95,18 +95,25 @@ class EpisodeProvenance:
             rest = json.loads(row.get(PROVENANCE_COLUMN) or "{}")
         except (TypeError, json.JSONDecodeError):
             rest = {}
-        return cls.from_dict({**rest, "source_id": source_id, "source_hash": digest})
+        ids = {"source_id": source_id, "source_hash": digest}
+        if not isinstance(rest, Mapping):
+            return cls.from_dict(ids)
+        try:
+            return cls.from_dict({**rest, **ids})
+        except (TypeError, ValueError, AttributeError):  # a damaged record: keep what names the episode
+            return cls.from_dict(ids)
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> EpisodeProvenance:
         """From a plain record (a ``meta/episodes`` JSON column or a legacy ``tacdata.json`` entry)."""
+        alignment = doc.get("alignment")
         return cls(
             source_id=str(doc.get("source_id") or ""),
             source_root=str(doc.get("source_root") or ""),
             source_hash=str(doc.get("source_hash") or ""),
             task=str(doc.get("task") or ""),
-            files=[SourceFile.from_dict(f) for f in doc.get("files") or []],
-            alignment=AlignmentReport.from_dict(doc.get("alignment") or {}),
+            files=[SourceFile.from_dict(f) for f in doc.get("files") or [] if isinstance(f, Mapping)],
+            alignment=AlignmentReport.from_dict(alignment if isinstance(alignment, Mapping) else {}),
             video_modes={str(k): str(v) for k, v in (doc.get("video_modes") or {}).items()},
             warnings=[str(w) for w in doc.get("warnings") or []],
             tacdata_version=str(doc.get("tacdata_version") or ""),

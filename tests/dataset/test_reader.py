@@ -157,3 +157,16 @@ def test_schema_anchors_on_canvas_else_first_video_else_first_numeric() -> None:
         assert holders == [anchor]
     with pytest.raises(DatasetError, match="without a layout"):
         dataset_features(numeric, [canvas], layout=None, schema={})
+
+
+def test_a_damaged_provenance_record_keeps_what_names_the_episode() -> None:
+    from tacdata.dataset import EpisodeProvenance, SourceFile
+
+    ids = {SOURCE_ID_COLUMN: "s/episode_0000", SOURCE_HASH_COLUMN: "ab" * 32}
+    record = {"files": [{"path": "a.csv", "size": 3, "sha256": "cd"}, 5], "alignment": "lost"}
+    prov = EpisodeProvenance.from_columns({**ids, PROVENANCE_COLUMN: json.dumps(record)})
+    assert prov is not None and prov.files == [SourceFile("a.csv", 3, "cd")] and not prov.alignment.streams
+    for damaged in ("[1]", "{not json", json.dumps({"video_modes": [1], "alignment": {"streams": {"c": 1}}})):
+        prov = EpisodeProvenance.from_columns({**ids, PROVENANCE_COLUMN: damaged})
+        assert prov is not None and prov.source_id == "s/episode_0000" and prov.files == []
+    assert EpisodeProvenance.from_columns({PROVENANCE_COLUMN: "{}"}) is None
