@@ -119,7 +119,7 @@ def view(
                 time.sleep(3600)
         except KeyboardInterrupt:
             pass
-    if unreadable:
+    if unreadable or any(log.unshown for log in logs):
         raise typer.Exit(EXIT_FAILED)
 
 

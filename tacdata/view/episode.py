@@ -42,6 +42,7 @@ class EpisodeLog:
         videos: One entry per video entity.
         series: Entity paths of the time series logged, in logging order.
         notes: Things a person should know (frame count mismatches, missing streams).
+        unshown: Streams that could not be shown, each with why (the rest of the episode is).
         clock: Where each control step sits on the timelines (``None``: no numeric stream).
         extents: Value range and legend size of each plotted entity (sizes the plot axes).
     """
@@ -53,6 +54,7 @@ class EpisodeLog:
     videos: list[VideoLog] = field(default_factory=list)
     series: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    unshown: dict[str, str] = field(default_factory=dict)
     clock: SampleTimes | None = None
     extents: dict[str, SeriesExtent] = field(default_factory=dict)
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from tacdata.errors import SourceError
+from tacdata.errors import SourceError, TacdataError
 from tacdata.schema import RigSchema, default_schema
 from tacdata.sources.base import EpisodeReader, StreamInfo, StreamKind, Table
 from tacdata.video.decode import count_frames
@@ -72,7 +72,12 @@ def log_raw_episode(
             continue
         root = TACTILE if info.kind is StreamKind.TACTILE else VISUAL
         entity = f"{root}/{names.get(info.name, info.name.strip('/'))}"
-        video, row = _log_stream(rec, reader, info, entity, control_ns, t0, fps, prefer, hevc_to_av1)
+        try:
+            video, row = _log_stream(rec, reader, info, entity, control_ns, t0, fps, prefer, hevc_to_av1)
+        except TacdataError as exc:  # one stream the viewer cannot decode does not hide the others
+            log.unshown[info.name] = exc.message
+            log.notes.append(f"{info.name}: not shown: {exc.message}")
+            continue
         log.videos.append(video)
         rows.append(row)
         if video.samples != video.frames_in_file:

@@ -220,3 +220,15 @@ def test_a_rate_clock_spans_the_streams_that_exist(external: Path, tmp_path: Pat
     assert result.exit_code in (1, 2)
     assert "the streams' time ranges do not overlap" in result.output
     assert "/device_0/sensor_0/Depth_0/image/data 0.000-0.166 s" in result.output
+
+
+def test_raw_view_shows_the_streams_it_can(external: Path, tmp_path: Path) -> None:
+    """Without its schema the RealSense bag's 16-bit depth has no scale: colour is still shown."""
+    out = tmp_path / "rs.rrd"
+    result = runner.invoke(app, ["view", str(external / SHIPPED[1][0]), "--save", str(out), "--no-phases"])
+    _clean(result, "view")
+    assert result.exit_code == 1
+    assert "/device_0/sensor_0/Depth_0/image/data: not shown: frame 0: 16-bit image (mono16)" in result.output
+    table = rr.dataframe.load_recording(out).view(index="frame_index", contents="/**").select().read_all()
+    videos = [c for c in table.column_names if c.startswith("/visual/")]
+    assert any("Color_0" in c for c in videos) and not any("Depth_0" in c for c in videos)
