@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tacdata.errors import SourceError
@@ -32,6 +33,14 @@ def nearest_names(name: str, have: Iterable[str], *, limit: int = _SHOWN) -> str
     shown = close or names[:limit]
     more = f" (of {len(names)})" if len(names) > len(shown) else ""
     return ", ".join(repr(n) for n in shown) + more
+
+
+def _draft_hint(reader: EpisodeReader) -> str:
+    """``tacdata schema draft`` reads MCAP files and bags (not folder sessions)."""
+    root = Path(reader.root)
+    if root.suffix.lower() in (".mcap", ".bag", ".db3") or (root / "metadata.yaml").is_file():
+        return f"draft one from this recording (`tacdata schema draft {root}`), "
+    return ""
 
 
 def require_streams(reader: EpisodeReader, schema: RigSchema, names: Iterable[str] | None = None) -> None:
@@ -67,8 +76,8 @@ def require_streams(reader: EpisodeReader, schema: RigSchema, names: Iterable[st
         also += f" and {len(missing) - 4} more"
     raise SourceError(
         f"{detail}{also}. This recording does not fit schema {schema.name!r} ({first.kind.value} stream "
-        f"{first.name!r}): choose another --schema (`tacdata schema list`), fix the stream keys, or mark "
-        "streams `optional: true`",
+        f"{first.name!r}): choose another --schema (`tacdata schema list`), {_draft_hint(reader)}fix the "
+        "stream keys, or mark streams `optional: true`",
         episode=reader.episode_id,
         stream=first.key,
         file=file,

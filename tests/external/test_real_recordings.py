@@ -79,6 +79,7 @@ def test_missing_tactile_streams_are_named_before_the_task(external: Path, tmp_p
     assert result.exit_code in (1, 2)
     assert "missing topic '/cameras/left_wrist_left_tactile'" in result.output
     assert "This recording does not fit schema" in result.output
+    assert f"`tacdata schema draft {bag}`" in result.output.replace("\n", "")
     assert "language_instruction" not in result.output
     assert max(len(line) for line in result.output.splitlines()) < 1000  # nearest names, not 98 topics
 
