@@ -70,6 +70,9 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
         tactile_source: Pixels the tactile transform sees: ``"canvas"`` (default: the tactile
             tiles of the canvas, already decoded) or ``"features"`` (the stored per-view
             tactile videos at their own size, decoded besides the canvas).
+        tactile_cache_mib: Memory per process (each ``DataLoader`` worker) for the per-episode
+            tactile references (256 MiB: 1024 episodes of two 128x128 canvas tiles, 52 of two
+            480x640 stored views); least recently used episodes are dropped beyond it.
         visual_keys: Visual video features of a dataset without a tacdata canvas; with
             ``tactile_keys`` the canvas is composed per frame by :meth:`CanvasLayout.tiled`.
         tactile_keys: Tactile video features of such a dataset.
@@ -102,6 +105,7 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
         video_keys: Sequence[str] = (),
         tactile: TactileTransform | TactileMode | str = TactileMode.STRESS,
         tactile_source: TactileSource = "canvas",
+        tactile_cache_mib: float = 256,
         visual_keys: Sequence[str] | None = None,
         tactile_keys: Sequence[str] | None = None,
         view_size: int = 256,
@@ -179,7 +183,7 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
             [np.full(e.length, e.index) for e in eps] or [np.zeros(0, np.int64)]
         ).astype(np.int64)
         self._layout_json = json.dumps(self.layout.to_dict()) if self.layout else ""
-        self._references = BaselineCache(max_entries=32)
+        self._references = BaselineCache(max_bytes=int(tactile_cache_mib * 2**20))
         self.text: TextCache | None = None
         if text_cache is not None:
             self.text = TextCache(

@@ -200,30 +200,45 @@ def _blur_nonzero(frames: np.ndarray, sigma: float) -> None:
 class BaselineCache:
     """Per-episode tactile references of one process, least recently used dropped first.
 
-    Each entry is one view of one episode: two ``H x W`` float32 maps for stress, one frame for
-    residual, whatever the episode's length, so a worker's memory is bounded by
-    ``max_entries`` views. Not pickled: every ``DataLoader`` worker builds its own.
+    Each entry is one episode's references, two ``h x w`` float32 maps per tactile view for
+    stress (one frame for residual) whatever the episode's length; entries are kept up to
+    ``max_bytes`` in all, so a worker's memory is bounded by the budget, not by episode length
+    or count. The budget should hold the episodes a worker samples from: a miss decodes the
+    episode's first frames again (about as long as a sample). Not pickled: every
+    ``DataLoader`` worker builds its own.
     """
 
-    def __init__(self, max_entries: int = 64) -> None:
-        self.max_entries = max_entries
-        self._entries: OrderedDict[Hashable, Any] = OrderedDict()
+    def __init__(self, max_bytes: int = 256 * 2**20) -> None:
+        self.max_bytes = int(max_bytes)
+        self._entries: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
+        self.nbytes = 0
         self.misses = 0
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"max_entries": self.max_entries, "_entries": OrderedDict(), "misses": 0}
+        return {"max_bytes": self.max_bytes, "_entries": OrderedDict(), "nbytes": 0, "misses": 0}
 
     def get(self, key: Hashable, compute: Callable[[], Any]) -> Any:
         """The cached value of ``key``, computing it on a miss."""
         if key in self._entries:
             self._entries.move_to_end(key)
-            return self._entries[key]
+            return self._entries[key][0]
         self.misses += 1
         value = compute()
-        self._entries[key] = value
-        while len(self._entries) > self.max_entries:
-            self._entries.popitem(last=False)
+        size = _nbytes(value)
+        self._entries[key] = (value, size)
+        self.nbytes += size
+        while self.nbytes > self.max_bytes and len(self._entries) > 1:
+            self.nbytes -= self._entries.popitem(last=False)[1][1]
         return value
 
     def __len__(self) -> int:
         return len(self._entries)
+
+
+def _nbytes(value: Any) -> int:
+    """Bytes of the arrays in a (nested tuple of) reference(s)."""
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, tuple | list):
+        return sum(_nbytes(v) for v in value)
+    return 0

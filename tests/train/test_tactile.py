@@ -105,10 +105,11 @@ def test_named_options_and_features_of_an_episode_starting_in_contact(foreign_da
 
 
 def test_references_are_per_episode_and_bounded() -> None:
-    cache = BaselineCache(max_entries=3)
+    entry = 2 * 128 * 128 * 4  # a stress reference of one 128x128 view: baseline and floor
+    cache = BaselineCache(max_bytes=3 * entry)
     for ep in range(10):
-        cache.get((ep, "canvas"), lambda: (np.zeros((128, 128), np.float32),) * 2)
-    assert len(cache) == 3 and cache.misses == 10
+        cache.get((ep, "canvas"), lambda: ((np.zeros((128, 128), np.float32),) * 2,))
+    assert len(cache) == 3 and cache.misses == 10 and cache.nbytes == 3 * entry
     cache.get((9, "canvas"), lambda: pytest.fail("recomputed a cached reference"))
     with pytest.raises(DatasetError, match="tactile mode 'signed' must be one of stress, residual, raw"):
         TactileTransform(mode="signed")  # type: ignore[arg-type]

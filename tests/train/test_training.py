@@ -62,7 +62,8 @@ def test_tiny_model_trains_stage1_then_stage2(train_dataset: Path) -> None:
     torch.manual_seed(0)
     index = DatasetIndex.open(train_dataset)
     split = split_episodes(list(index.episodes), val_fraction=0.0, seed=0)
-    # the tiny model reads the canvas only: raw mode skips the tactile maps of the clip
+    # the tiny model reads the canvas and, in Stage 2, tactile_now (8-bit or maps alike): raw mode
+    # skips computing stress maps it does not need (tests/train/test_tactile.py checks those)
     stage1 = Stage1Dataset(train_dataset, index=index, episodes=split.train, progress=False, tactile="raw")
     picks = np.random.default_rng(0).choice(len(stage1), size=16, replace=False).tolist()
     model = TinyTacPAC(canvas_token_geometry(index.layout))  # type: ignore[arg-type]
@@ -81,7 +82,13 @@ def test_tiny_model_trains_stage1_then_stage2(train_dataset: Path) -> None:
         p.requires_grad_(False)
     frozen = [p.detach().clone() for p in model.base_parameters()]
     stage2 = Stage2Dataset(
-        train_dataset, index=index, episodes=split.train, stats=stage1.stats, tactile_source="canvas", seed=2
+        train_dataset,
+        index=index,
+        episodes=split.train,
+        stats=stage1.stats,
+        tactile_source="canvas",
+        tactile="raw",
+        seed=2,
     )
     trainable = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(trainable, lr=3e-3)
