@@ -5,19 +5,26 @@ All read the same 256x640 AV1 canvas dataset (LeRobot's default codec, GOP 2) ma
 ``DataLoader`` with ``num_workers`` 0 and 2 in the same run, drawing the same shuffled sample
 indices. The plain dataset gets the Stage-1 ``delta_timestamps`` (13 canvas frames at stride 4,
 48 actions). Targets: with ``tactile="stress"`` at most 1.25x the time per sample of
-``tactile="raw"`` (Stage 1 and Stage 2); both at least 1.5x the plain path (pyav, and
-torchcodec when it loads). Also measured: the stress maps computed on the stored 480x640
-tactile views (``tactile_source="features"``) against the 128x128 canvas tiles (the default):
-time per sample and how much the maps differ.
+``tactile="raw"`` (Stage 1 and Stage 2); both at least 1.5x the fastest plain path: LeRobot's
+pyav backend and its default, torchcodec. torchcodec needs FFmpeg's libraries on the library
+path when its process starts (``tacdata.video.torchcodec_libs``), so when it does not load in
+this process each of its measurements runs in a fresh Python started with PyAV's bundled
+libraries linked and on ``LD_LIBRARY_PATH`` (same dataset, same sample order, same rounds).
+Also shown: the tactile references cached per worker weigh the same for every episode
+whatever its length, and the stress maps computed on the stored 480x640 tactile views
+(``tactile_source="features"``) against the 128x128 canvas tiles (the default): time per
+sample and how much the maps differ.
 
-    .venv/bin/python benchmarks/train.py [--dataset DIR] [--keep DIR] [--samples N]
+    .venv/bin/python benchmarks/train.py [--dataset DIR] [--keep DIR] [--samples N] [--rounds N]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -84,9 +91,75 @@ def _plain(root: Path, canvas: str, fps: float, backend: str) -> Any:
 def _torchcodec_loads() -> bool:
     try:
         from torchcodec.decoders import VideoDecoder  # noqa: F401
-    except Exception:  # missing system FFmpeg libraries raise RuntimeError/OSError
+    except Exception:  # missing FFmpeg libraries raise RuntimeError/OSError
         return False
     return True
+
+
+def torchcodec_env(work: Path) -> dict[str, str] | None:
+    """The environment a fresh process needs for torchcodec to load, or ``None`` when it cannot."""
+    from tacdata.video.torchcodec_libs import link_libs, torchcodec_loads
+
+    folder = link_libs(work / "ffmpeg")
+    loads, why = torchcodec_loads(folder)
+    if not loads:
+        print(f"torchcodec does not load even with PyAV's FFmpeg linked ({why}): plain path with pyav only")
+        return None
+    env = dict(os.environ)
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (str(folder), env.get("LD_LIBRARY_PATH")) if p)
+    return env
+
+
+class PlainInSubprocess:
+    """The plain path of one backend measured by a fresh ``python benchmarks/train.py --plain``."""
+
+    def __init__(self, root: Path, backend: str, env: dict[str, str]) -> None:
+        self.root, self.backend, self.env = root, backend, env
+
+    def throughput(self, order: list[int], workers: int) -> tuple[float, float]:
+        args = [
+            sys.executable,
+            str(Path(__file__).resolve()),
+            "--dataset",
+            str(self.root),
+            "--plain",
+            self.backend,
+        ]
+        args += ["--workers", str(workers), "--order", ",".join(map(str, order))]
+        run = subprocess.run(args, env=self.env, capture_output=True, text=True, timeout=1800, check=False)
+        if run.returncode != 0:
+            raise RuntimeError(f"plain {self.backend} measurement failed: {run.stderr[-2000:]}")
+        result = json.loads(run.stdout.strip().splitlines()[-1])
+        return float(result["rate"]), float(result["cpu_ms"])
+
+
+def plain_only(root: Path, backend: str, workers: int, order: list[int]) -> int:
+    """``--plain``: one plain-path measurement, printed as JSON (run by :class:`PlainInSubprocess`)."""
+    from tacdata.train import DatasetIndex
+
+    ix = DatasetIndex.open(root)
+    plain = _plain(root, ix.canvas_key, ix.fps, backend)
+    if plain.video_backend != backend:
+        raise RuntimeError(f"LeRobotDataset picked {plain.video_backend!r}, not {backend!r}")
+    rate, ms = throughput(plain, order, workers, None)
+    print(json.dumps({"rate": rate, "cpu_ms": ms}))
+    return 0
+
+
+def reference_figure(stage1: Any) -> None:
+    """Bytes of the cached tactile references of each episode next to its length, and the bound."""
+    sizes = []
+    for ep in sorted(stage1.index.episodes.values(), key=lambda e: e.length):
+        refs = stage1._episode_references(ep)
+        sizes.append((ep.length, sum(a.nbytes for ref in refs for a in ref)))
+    cells = ", ".join(f"{n} frames: {b / 1024:.0f} KiB" for n, b in sizes)
+    same = len({b for _, b in sizes}) == 1
+    budget = stage1._references.max_bytes
+    print(
+        f"tactile references per episode (stress, canvas tiles): {cells} "
+        f"({'the same for every length' if same else 'NOT the same for every length'}); "
+        f"per worker at most {budget / 2**20:.0f} MiB = {budget // max(b for _, b in sizes)} episodes"
+    )
 
 
 def source_figure(stage1: Any, n: int = 12) -> None:
@@ -128,7 +201,12 @@ def main() -> int:
     parser.add_argument("--keep", type=Path, help="make (or reuse) the dataset in this folder")
     parser.add_argument("--samples", type=int, default=164, help="samples per measurement (default 164)")
     parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds, best kept (default 2)")
+    parser.add_argument("--plain", help=argparse.SUPPRESS)  # internal: one plain measurement
+    parser.add_argument("--workers", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--order", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.plain:
+        return plain_only(args.dataset, args.plain, args.workers, [int(i) for i in args.order.split(",")])
 
     import numpy as np
 
@@ -141,12 +219,18 @@ def main() -> int:
         stage2 = Stage2Dataset(root, index=ix, stats=st, tactile_source="canvas")
         raw1 = Stage1Dataset(root, index=ix, stats=st, tactile="raw")
         raw2 = Stage2Dataset(root, index=ix, stats=st, tactile_source="canvas", tactile="raw")
-        plains = [("plain LeRobotDataset", _plain(root, ix.canvas_key, ix.fps, "pyav"))]
+        plains: list[tuple[str, Any]] = [("plain pyav", _plain(root, ix.canvas_key, ix.fps, "pyav"))]
         if _torchcodec_loads():
-            plains.append(("plain (torchcodec)", _plain(root, ix.canvas_key, ix.fps, "torchcodec")))
+            plains.append(("plain torchcodec", _plain(root, ix.canvas_key, ix.fps, "torchcodec")))
         else:
-            print("torchcodec does not load here (no system FFmpeg): plain path measured with pyav only")
+            env = torchcodec_env(Path(tmp))
+            if env is not None:
+                print(
+                    "torchcodec: measured in a fresh process with PyAV's FFmpeg libraries on LD_LIBRARY_PATH"
+                )
+                plains.append(("plain torchcodec", PlainInSubprocess(root, "torchcodec", env)))
         order = np.random.default_rng(0).permutation(len(stage1))[: args.samples].tolist()
+        print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()), flush=True)
         rows: dict[str, dict[int, float]] = {}
         cpu: dict[str, dict[int, float]] = {}
         for rnd in range(args.rounds):  # interleaved rounds, best kept: robust to load spikes
@@ -158,7 +242,10 @@ def main() -> int:
                     ("Stage2 raw", raw2, collate),
                     ("Stage2 stress", stage2, collate),
                 ):
-                    rate, ms = throughput(ds, order, workers, fn)
+                    if isinstance(ds, PlainInSubprocess):
+                        rate, ms = ds.throughput(order, workers)
+                    else:
+                        rate, ms = throughput(ds, order, workers, fn)
                     rows.setdefault(name, {})
                     cpu.setdefault(name, {})
                     rows[name][workers] = max(rows[name].get(workers, 0.0), rate)
@@ -173,7 +260,15 @@ def main() -> int:
         for name, r in rows.items():
             cells = [f"workers={w}: {v:6.1f}/s ({cpu[name][w]:5.1f} ms)" for w, v in r.items()]
             print(f"{name:22s} " + "  ".join(cells))
+        for name in (k for k in rows if k.startswith("plain")):
+            base = max(rows[name].values())
+            print(
+                f"vs {name}: Stage1 stress {max(rows['Stage1 stress'].values()) / base:.2f}x, "
+                f"Stage2 stress {max(rows['Stage2 stress'].values()) / base:.2f}x"
+            )
+        print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
         best = {name: max(r.values()) for name, r in rows.items()}
+        least_cpu = {name: min(c.values()) for name, c in cpu.items()}
         plain_best = max(v for k, v in best.items() if k.startswith("plain"))
         per_frame = sum(a.nbytes for a in (ix.state, ix.action, ix.timestamp))
         print(f"episodes {len(ix.episodes)}, frames {len(stage1)}, samples per run {len(order)}")
@@ -183,12 +278,13 @@ def main() -> int:
             vs_raw = best[f"{stage} raw"] / plain_best
             vs_stress = best[f"{stage} stress"] / plain_best
             print(
-                f"{stage}: stress time/sample {cost:.2f}x raw (target <= 1.25x); raw {vs_raw:.2f}x, "
+                f"{stage}: stress time/sample {cost:.2f}x raw (target <= 1.25x; CPU time/sample "
+                f"{least_cpu[f'{stage} stress'] / least_cpu[f'{stage} raw']:.2f}x); raw {vs_raw:.2f}x, "
                 f"stress {vs_stress:.2f}x the best plain path (target >= 1.5x)"
             )
             ok = ok and cost <= 1.25 and min(vs_raw, vs_stress) >= 1.5
         print(f"index memory: {per_frame / len(stage1):.0f} bytes per frame; no video held between samples")
-        print(f"tactile references cached per worker: at most {stage1._references.max_entries} episodes")
+        reference_figure(stage1)
         source_figure(stage1)
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"peak RSS of this process: {rss:.0f} MiB")
