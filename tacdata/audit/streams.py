@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from tacdata.errors import DecodeError
 from tacdata.sources.base import EpisodeReader
+from tacdata.video.index import VideoIndex
 
 __all__ = ["StreamTiming", "stream_bitrate_kbps", "stream_timing"]
 
@@ -71,8 +73,6 @@ def stream_bitrate_kbps(reader: EpisodeReader, stream: str, duration_s: float) -
     inside its span. Message sources (MCAP, bags) give ``None``: their frames are not one
     encoded stream.
     """
-    import av
-
     info = next((s for s in reader.streams() if s.name == stream), None)
     if info is None or duration_s <= 0 or Path(info.path).suffix.lower() not in VIDEO_SUFFIXES:
         return None
@@ -83,26 +83,8 @@ def stream_bitrate_kbps(reader: EpisodeReader, stream: str, duration_s: float) -
             return Path(info.path).stat().st_size * 8 / duration_s / 1000.0
         except OSError:
             return None
-    lo, hi = span.window if span is not None else (-np.inf, np.inf)
     try:
-        with av.open(str(info.path)) as container:
-            vs = container.streams.video[0]
-            tb = float(vs.time_base) if vs.time_base else 0.0
-            if span is not None and tb and lo > 0:
-                container.seek(int(lo / tb), stream=vs, backward=True, any_frame=False)
-            total = 0
-            for packet in container.demux(vs):
-                if packet.size <= 0:
-                    continue
-                if span is not None:
-                    if packet.pts is None:
-                        continue
-                    t = packet.pts * tb
-                    if t >= hi + 1.0:  # past the span (a second of slack for reordered packets)
-                        break
-                    if not lo <= t < hi:
-                        continue
-                total += packet.size
-    except (av.error.FFmpegError, OSError, IndexError):
-        return None
-    return total * 8 / duration_s / 1000.0
+        index = VideoIndex.read(Path(info.path), segment=span)
+    except DecodeError:
+        return None  # no bitrate of an unreadable video: the decode checks name what is wrong
+    return index.bytes_within(*span.window) * 8 / duration_s / 1000.0

@@ -35,6 +35,7 @@ from tacdata.dataset.meta import DatasetMeta
 from tacdata.dataset.reader import TacdataDataset
 from tacdata.dataset.report import CheckReport
 from tacdata.errors import DatasetError, DecodeError, TacdataError
+from tacdata.video.index import VideoIndex
 from tacdata.video.segment import VideoSegment
 
 __all__ = ["check_dataset"]
@@ -292,10 +293,11 @@ def _check_videos(
                 )
                 continue
             try:
-                times, size = _frame_times(path, decode=decode)
-            except Exception as exc:  # av raises a zoo of error types on broken files
-                report.error("videos", f"cannot decode ({type(exc).__name__}: {exc})", feature=key, file=rel)
+                index = _index(path, decode=decode)
+            except DecodeError as exc:
+                report.error("videos", exc.message, feature=key, file=rel)
                 continue
+            size = (index.height, index.width)
             if shape and size not in (shape[:2], shape[1:]):
                 report.error(
                     "videos",
@@ -304,8 +306,7 @@ def _check_videos(
                     file=rel,
                 )
             for e, segment in eps:
-                lo, hi = segment.window
-                got = int(np.count_nonzero((times >= lo) & (times < hi)))
+                got = index.count_within(*segment.window)
                 want = int(e.get("length") or 0)
                 if got != want:
                     report.error(
@@ -318,26 +319,13 @@ def _check_videos(
                     )
 
 
-def _frame_times(path: Path, *, decode: bool) -> tuple[np.ndarray, tuple[int, int]]:
-    import av
+def _index(path: Path, *, decode: bool) -> VideoIndex:
+    """The whole file's index; with ``decode`` its frame times are those the decoder produces."""
+    if decode:
+        from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
 
-    from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
-    from tacdata.video.decode import set_threads
-
-    ffmpeg_quiet()  # PyAV's Python log callback can deadlock threaded decoders
-
-    with av.open(str(path)) as c:
-        vs = c.streams.video[0]
-        set_threads(vs.codec_context, True)
-        if vs.time_base is None:
-            raise DecodeError("the video stream has no time base", file=path)
-        tb = float(vs.time_base)
-        size = (vs.codec_context.height, vs.codec_context.width)
-        if decode:
-            times = [f.pts * tb for f in c.decode(vs) if f.pts is not None]
-        else:
-            times = [p.pts * tb for p in c.demux(vs) if p.size and p.pts is not None]
-    return np.sort(np.asarray(times, dtype=np.float64)), size
+        ffmpeg_quiet()  # PyAV's Python log callback can deadlock threaded decoders
+    return VideoIndex.read(path, decode=decode)
 
 
 def _check_stats(meta: DatasetMeta, report: CheckReport) -> None:

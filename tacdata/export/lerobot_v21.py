@@ -29,6 +29,7 @@ from tacdata.dataset import TacdataDataset
 from tacdata.dataset.features import VideoKind
 from tacdata.dataset.reader import Episode
 from tacdata.errors import DatasetError
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
 
 __all__ = ["CHUNKS_SIZE", "ExportResult", "export_v21"]
 
@@ -72,7 +73,8 @@ def export_v21(
 
     Raises:
         DatasetError: The source has no per-view video features, is not v3.0, or an episode's
-            video span cannot be copied; ``out`` holds another dataset.
+            video span is not what its rows say; ``out`` holds another dataset.
+        DecodeError: An episode's video span cannot be read.
     """
     source = TacdataDataset.open(Path(root))
     out = Path(out)
@@ -182,10 +184,10 @@ def _copy_segment(source: TacdataDataset, ep: Episode, key: str, target: Path) -
                 packet.stream = out_stream
                 dst.mux(packet)
                 copied += 1
-    except av.error.FFmpegError as exc:
+    except FFMPEG_ERRORS as exc:
         partial.unlink(missing_ok=True)
-        raise DatasetError(
-            f"cannot copy the video span ({exc})", file=seg.path, episode=ep.episode_id
+        raise decode_error(
+            exc, "cannot copy the video span", file=seg.path, episode=ep.episode_id, stream=key
         ) from exc
     except DatasetError:
         partial.unlink(missing_ok=True)

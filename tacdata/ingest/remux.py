@@ -13,6 +13,8 @@ from pathlib import Path
 import av
 
 from tacdata.errors import DecodeError
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.index import VideoIndex
 
 __all__ = ["CONTAINER_SUFFIXES", "can_remux", "remux"]
 
@@ -25,17 +27,11 @@ def can_remux(path: Path) -> str | None:
     if path.suffix.lower() not in CONTAINER_SUFFIXES or not path.is_file():
         return f"{path.name} is not a video container file"
     try:
-        with av.open(str(path)) as container:
-            vs = container.streams.video[0]
-            last = None
-            for packet in container.demux(vs):
-                if packet.size == 0 or packet.pts is None:
-                    continue
-                if last is not None and packet.pts < last:
-                    return "the stream has B-frames (presentation order differs from decode order)"
-                last = packet.pts
-    except (av.error.FFmpegError, IndexError, OSError) as exc:
-        return f"cannot demux ({exc})"
+        index = VideoIndex.read(path)
+    except DecodeError as exc:
+        return exc.message
+    if index.reorders:
+        return "the stream has B-frames (presentation order differs from decode order)"
     return None
 
 
@@ -66,8 +62,8 @@ def remux(src: Path, dst: Path, *, fps: int, frames: int, stream: str, episode: 
                 packet.duration = 1
                 out.mux(packet)
                 written += 1
-    except (av.error.FFmpegError, IndexError, OSError) as exc:
-        raise DecodeError(f"cannot remux video ({exc})", episode=episode, stream=stream, file=src) from exc
+    except FFMPEG_ERRORS as exc:
+        raise decode_error(exc, "cannot remux video", episode=episode, stream=stream, file=src) from exc
     if written != frames:
         raise DecodeError(
             f"copy mode: the source has {written} packets but {frames} frames were expected",

@@ -2,9 +2,10 @@
 
 LeRobot's pyav path opens the file, seeks to the keyframe before the first timestamp asked
 for and converts every frame up to the last one to RGB (49 frames for 13 at stride 4).
-:class:`FrameDecoder` instead keeps files open per worker, reads each file's keyframes once
-from its packet flags, and for every requested frame either decodes forward or seeks to the
-nearest keyframe, whichever decodes fewer frames; only requested frames are converted to RGB.
+:class:`FrameDecoder` instead keeps files open per worker, asks each file's
+:class:`~tacdata.video.index.VideoIndex` (read once, cached per process) for the frames
+nearest the times and their keyframes, and decodes only the packets from each wanted frame's
+keyframe up to it; only requested frames are converted to RGB.
 The conversion (``to_ndarray(format="rgb24")``) and the frame choice (nearest presentation
 time within ``tolerance_s``) are LeRobot's, so both return identical pixels.
 """
@@ -16,17 +17,17 @@ import os
 import warnings
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 import av
 import numpy as np
 
-from tacdata.errors import DatasetError, DecodeError
+from tacdata.errors import DecodeError
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.index import IndexCache, VideoIndex
 
-__all__ = ["FrameDecoder", "LeRobotFrameDecoder", "VideoIndex"]
+__all__ = ["FrameDecoder", "LeRobotFrameDecoder"]
 
 #: Containers a forked process inherited from its parent, referenced so they are never freed
 #: there: freeing one frees the parent's codec context, whose decoder threads (dav1d's) do not
@@ -41,82 +42,6 @@ _INHERITED: list[Any] = []
 os.register_at_fork(after_in_child=gc.freeze)
 
 
-@dataclass(frozen=True)
-class VideoIndex:
-    """Presentation times of every frame of a video file and which ones are keyframes.
-
-    Attributes:
-        pts: Sorted presentation timestamps of all frames (stream time base units).
-        keyframe_pts: Sorted presentation timestamps of keyframes.
-        time_base: Seconds per pts unit.
-        reorders: Whether decode order differs from presentation order (B-frames).
-    """
-
-    pts: np.ndarray
-    keyframe_pts: np.ndarray
-    time_base: Fraction
-    reorders: bool
-
-    @classmethod
-    def read(cls, path: Path) -> VideoIndex:
-        """Demux ``path`` once (no decoding) and collect packet times and keyframe flags."""
-        try:
-            with av.open(str(path)) as container:
-                stream = container.streams.video[0]
-                pts: list[int] = []
-                keys: list[int] = []
-                for packet in container.demux(stream):
-                    if packet.size == 0 or packet.pts is None:
-                        continue
-                    pts.append(packet.pts)
-                    if packet.is_keyframe:
-                        keys.append(packet.pts)
-                if stream.time_base is None:
-                    raise DecodeError("the video stream has no time base", file=path)
-                time_base = Fraction(stream.time_base)
-        except (av.error.FFmpegError, IndexError, OSError) as exc:
-            raise DecodeError(f"cannot index video ({exc})", file=path) from exc
-        if not keys:
-            raise DecodeError("video has no keyframe; re-encode it", file=path)
-        decode_order = np.asarray(pts, dtype=np.int64)
-        reorders = bool(len(decode_order) > 1 and (np.diff(decode_order) <= 0).any())
-        return cls(np.sort(decode_order), np.sort(np.asarray(keys, dtype=np.int64)), time_base, reorders)
-
-    def nearest(self, times_s: np.ndarray, tolerance_s: float, path: Path) -> np.ndarray:
-        """The frame pts nearest each time in seconds, checked against ``tolerance_s``."""
-        secs = self.pts * float(self.time_base)
-        pos = np.searchsorted(secs, times_s)
-        lo = np.clip(pos - 1, 0, len(secs) - 1)
-        hi = np.clip(pos, 0, len(secs) - 1)
-        pick = np.where(np.abs(times_s - secs[lo]) <= np.abs(secs[hi] - times_s), lo, hi)
-        err = np.abs(secs[pick] - times_s)
-        bad = err >= tolerance_s
-        if bad.any():
-            t = float(np.asarray(times_s)[bad][0])
-            raise DatasetError(
-                f"no frame within {tolerance_s}s of t={t:.4f}s (nearest is {err[bad][0]:.4f}s away); "
-                "the video is shorter than its rows or its timestamps are off: run `tacdata check`",
-                file=path,
-                time_s=t,
-            )
-        return self.pts[pick]
-
-    def keyframe_before(self, pts: int) -> int:
-        """The last keyframe at or before ``pts``."""
-        i = int(np.searchsorted(self.keyframe_pts, pts, side="right")) - 1
-        return int(self.keyframe_pts[max(i, 0)])
-
-    def decode_set(self, targets: np.ndarray) -> set[int]:
-        """Pts of the packets to decode for ``targets``: each from its keyframe up to itself."""
-        key_pos = np.searchsorted(self.keyframe_pts, targets, side="right") - 1
-        lo = np.searchsorted(self.pts, self.keyframe_pts[np.maximum(key_pos, 0)])
-        hi = np.searchsorted(self.pts, targets)
-        needed: set[int] = set()
-        for a, b in zip(lo.tolist(), hi.tolist(), strict=True):
-            needed.update(self.pts[a : b + 1].tolist())
-        return needed
-
-
 class _OpenVideo:
     """An open container of one video file."""
 
@@ -125,8 +50,8 @@ class _OpenVideo:
         self.index = index
         try:
             self.container: Any = av.open(str(path))
-        except (av.error.FFmpegError, OSError) as exc:
-            raise DecodeError(f"cannot open video ({exc})", file=path) from exc
+        except FFMPEG_ERRORS as exc:
+            raise decode_error(exc, "cannot open video", file=path) from exc
         self.stream = self.container.streams.video[0]
         if threads is not None:
             self.stream.thread_type = "SLICE" if threads == 1 else "AUTO"
@@ -160,7 +85,7 @@ class FrameDecoder:
         self.threads = threads
         self._pid = os.getpid()
         self._open: OrderedDict[Path, _OpenVideo] = OrderedDict()
-        self._indexes: OrderedDict[Path, VideoIndex] = OrderedDict()
+        self._indexes = IndexCache(max(32, max_open))
         self.decoded = 0  # packets decoded so far (for benchmarks)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -182,15 +107,14 @@ class FrameDecoder:
         return 1 if torch.utils.data.get_worker_info() is not None else None
 
     def index(self, path: Path) -> VideoIndex:
-        """The (cached) packet index of ``path``."""
+        """The (cached) whole-file index of ``path``.
+
+        Raises:
+            DecodeError: The file cannot be demuxed or holds no keyframe.
+        """
         idx = self._indexes.get(path)
-        if idx is None:
-            idx = VideoIndex.read(path)
-            self._indexes[path] = idx
-            while len(self._indexes) > max(32, self.max_open):
-                self._indexes.popitem(last=False)
-        else:
-            self._indexes.move_to_end(path)
+        if not len(idx.keyframe_pts):
+            raise DecodeError("video has no keyframe; re-encode it", file=path)
         return idx
 
     def _video(self, path: Path) -> _OpenVideo:
@@ -214,13 +138,13 @@ class FrameDecoder:
         """
         path = Path(path)
         video = self._video(path)
-        wanted = video.index.nearest(np.asarray(times_s, dtype=np.float64), self.tolerance_s, path)
+        wanted = video.index.nearest(np.asarray(times_s, dtype=np.float64), self.tolerance_s)
         try:
             images = self._decode_pts(video, np.unique(wanted))
-        except av.error.FFmpegError as exc:
+        except FFMPEG_ERRORS as exc:
             self._drop(path)
-            raise DecodeError(
-                f"video decode failed ({exc}); the file is corrupt or truncated", file=path
+            raise decode_error(
+                exc, "video decode failed", hint="the file is corrupt or truncated", file=path
             ) from exc
         first = next(iter(images.values()))
         out = np.empty((len(wanted), *first.shape), dtype=first.dtype)

@@ -12,6 +12,7 @@ import av
 import numpy as np
 
 from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.index import VideoIndex
 from tacdata.video.scale import ScaleTo, frame_to_array
 from tacdata.video.segment import VideoSegment
 
@@ -191,10 +192,5 @@ def _decode(
 
 
 def count_frames(path: Path, *, stream: str | None = None, episode: str | None = None) -> int:
-    """Count frames by demuxing packets (exact, without decoding pixels)."""
-    try:
-        with closing(av.open(str(path))) as container:
-            vs = container.streams.video[0]
-            return sum(1 for p in container.demux(vs) if p.size > 0)
-    except FFMPEG_ERRORS as exc:
-        raise decode_error(exc, "cannot demux video", episode=episode, stream=stream, file=path) from exc
+    """Count frames by demuxing packets (exact, without decoding pixels): the file's :class:`VideoIndex`."""
+    return VideoIndex.read(path, episode=episode, stream=stream).frames

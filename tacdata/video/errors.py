@@ -27,8 +27,12 @@ def decode_error(
     file: str | Path | None = None,
     episode: str | None = None,
     stream: str | None = None,
+    time_s: float | None = None,
     hint: str = "the file is missing, corrupt or truncated",
 ) -> DecodeError:
-    """``DecodeError("<what> (<FFmpeg's message>); <hint>")`` with its context (raise it ``from exc``)."""
+    """``DecodeError("<what> (<FFmpeg's message>); <hint>")`` with its context (raise it ``from exc``).
+
+    ``hint`` says what the failure means for the user (and the fix, where there is one).
+    """
     why = str(exc).strip() or type(exc).__name__
-    return DecodeError(f"{what} ({why}); {hint}", episode=episode, stream=stream, file=file)
+    return DecodeError(f"{what} ({why}); {hint}", episode=episode, stream=stream, file=file, time_s=time_s)

@@ -49,6 +49,11 @@ class VideoSegment:
         half = self.half
         return self.start_s - half, self.stop_s - half
 
+    @property
+    def frames(self) -> int:
+        """Frames the span holds at ``fps`` (``to_timestamp - from_timestamp`` is ``length / fps``)."""
+        return round((self.stop_s - self.start_s) * self.fps)
+
     def contains(self, t: float) -> bool:
         """Whether a frame presented at ``t`` seconds (in the file) belongs to the episode."""
         lo, hi = self.window

@@ -5,7 +5,7 @@ from tacdata.view.episode import EpisodeLog
 from tacdata.view.log import APPLICATION_ID, HevcMode, is_dataset, view
 from tacdata.view.raw import log_raw_episode
 from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP, SampleTimes
-from tacdata.view.video import Segment, VideoLog, VideoMethod, log_video
+from tacdata.view.video import VideoLog, VideoMethod, log_video
 
 __all__ = [
     "APPLICATION_ID",
@@ -14,7 +14,6 @@ __all__ = [
     "EpisodeLog",
     "HevcMode",
     "SampleTimes",
-    "Segment",
     "VideoLog",
     "VideoMethod",
     "build_blueprint",

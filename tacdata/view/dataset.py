@@ -28,7 +28,7 @@ from tacdata.view.episode import CANVAS, PLOTS, TACTILE, VISUAL, EpisodeLog
 from tacdata.view.plots import dataset_plots
 from tacdata.view.series import log_plots
 from tacdata.view.timeline import SampleTimes
-from tacdata.view.video import Segment, VideoMethod, log_video
+from tacdata.view.video import VideoMethod, log_video
 
 __all__ = ["DatasetSource"]
 
@@ -142,7 +142,7 @@ class DatasetSource:
                 self.video_entity(key),
                 where.path,
                 clock,
-                segment=Segment(start_s=where.start_s, frames=n),
+                segment=where,
                 prefer=prefer,
                 hevc_to_av1=hevc_to_av1,
                 episode=log.episode,

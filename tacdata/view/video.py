@@ -17,14 +17,14 @@ import av
 import numpy as np
 import rerun as rr
 
-from tacdata.errors import DecodeError
 from tacdata.modes import VideoMethod
 from tacdata.video.decode import set_threads
-from tacdata.view.scan import Segment, VideoScan, iter_annexb, remux_segment, scan_video
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.segment import VideoSegment
+from tacdata.view.scan import VideoScan, iter_annexb, remux_segment, scan_video
 from tacdata.view.timeline import FRAME_INDEX, TIMESTAMP, SampleTimes
 
 __all__ = [
-    "Segment",
     "VideoLog",
     "VideoMethod",
     "VideoScan",
@@ -82,7 +82,7 @@ def log_video(
     path: Path,
     times: SampleTimes,
     *,
-    segment: Segment | None = None,
+    segment: VideoSegment | None = None,
     prefer: VideoMethod | None = None,
     episode: str | None = None,
     stream: str | None = None,
@@ -204,9 +204,13 @@ def _decoded_images(scan: VideoScan, *, episode: str | None, stream: str | None)
                     yield frame.to_ndarray(format="rgb24")
                     if not wanted:
                         return
-    except (av.error.FFmpegError, OSError) as exc:
-        raise DecodeError(
-            f"video decode failed ({exc}); the file is corrupt or truncated",
+    except GeneratorExit:
+        raise  # closed early: nothing to report
+    except FFMPEG_ERRORS as exc:
+        raise decode_error(
+            exc,
+            "video decode failed",
+            hint="the file is corrupt or truncated",
             episode=episode,
             stream=stream,
             file=scan.path,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -81,10 +82,15 @@ def test_check_counts_decoded_frames_per_episode(
     values[0] -= 0.1  # episode 0 now claims 3 frames fewer than its rows
     table = table.set_column(table.schema.get_field_index(col), col, pa.array(values))
     pq.write_table(table, path)
+    video = next((out / "videos" / "observation.images.third_view").glob("*/*.mp4"))
+    video.write_bytes(video.read_bytes()[: video.stat().st_size // 2])  # and one video truncated
     report = check_dataset(out, load=False)
     bad = [f for f in report.errors if f.check == "videos"]
     assert bad and bad[0].episode == 0 and bad[0].feature == "observation.images.canvas"
     assert "decoded frames in [0.000," in bad[0].message
+    (broken,) = [f for f in bad if f.feature == "observation.images.third_view"]
+    assert broken.file == video.relative_to(out).as_posix()
+    assert re.match(r"(cannot demux video|video decode failed after \d+ frames) \(", broken.message)
 
 
 def test_info_summarises_dataset(full_dataset: tuple[Path, IngestResult]) -> None:

@@ -11,8 +11,8 @@ import pytest
 import rerun as rr
 
 from tacdata.errors import DecodeError
-from tacdata.video import VideoEncoder, VideoSettings, iter_decoded
-from tacdata.view import SampleTimes, Segment, VideoMethod, log_video
+from tacdata.video import VideoEncoder, VideoSegment, VideoSettings, iter_decoded
+from tacdata.view import SampleTimes, VideoMethod, log_video
 from tacdata.view.video import scan_video
 
 from .conftest import blobs, read_column, read_static
@@ -42,6 +42,11 @@ def videos(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "av1": _encode(root / "av1.mp4", VideoSettings(codec="libsvtav1", gop=2, crf=30), n=30),
         "mpeg4": _encode(root / "mpeg4.avi", VideoSettings(codec="mpeg4", gop=10, crf=None), n=12),
     }
+
+
+def _segment(path: Path, first: int, frames: int) -> VideoSegment:
+    """The span of ``frames`` frames from frame ``first``, as ``meta/episodes`` would give it."""
+    return VideoSegment(key="v", path=path, start_s=first / FPS, stop_s=(first + frames) / FPS, fps=FPS)
 
 
 def _log(tmp_path: Path, path: Path, n: int, **kwargs) -> tuple[Path, object]:
@@ -105,7 +110,7 @@ def test_image_fallback_logs_every_frame(tmp_path: Path, videos: dict[str, Path]
 
 
 def test_segment_on_a_keyframe_streams_exactly_its_frames(tmp_path: Path, videos: dict[str, Path]) -> None:
-    rrd, result = _log(tmp_path, videos["h264"], 20, segment=Segment(start_s=20 / FPS, frames=20))
+    rrd, result = _log(tmp_path, videos["h264"], 20, segment=_segment(videos["h264"], 20, 20))
     assert (result.method, result.samples) == (VideoMethod.STREAM, 20)
     source = [f.image for f in iter_decoded(videos["h264"])][20:40]
     decoded = _decode_samples(rrd, "h264")
@@ -115,7 +120,7 @@ def test_segment_on_a_keyframe_streams_exactly_its_frames(tmp_path: Path, videos
 
 
 def test_segment_off_a_keyframe_becomes_a_remuxed_asset(tmp_path: Path, videos: dict[str, Path]) -> None:
-    rrd, result = _log(tmp_path, videos["h264"], 20, segment=Segment(start_s=15 / FPS, frames=20))
+    rrd, result = _log(tmp_path, videos["h264"], 20, segment=_segment(videos["h264"], 15, 20))
     assert (result.method, result.samples) == (VideoMethod.ASSET, 20)
     _, refs = read_column(rrd, "v", "VideoFrameReference:timestamp")
     refs_ns = np.concatenate(refs.to_pylist())
@@ -134,8 +139,12 @@ def test_segment_off_a_keyframe_becomes_a_remuxed_asset(tmp_path: Path, videos: 
 
 
 def test_segment_past_the_end_names_the_mismatch(videos: dict[str, Path]) -> None:
-    with pytest.raises(DecodeError, match=r"holds 10 frames from t=1\.667s but the episode has 20"):
-        scan_video(videos["h264"], segment=Segment(start_s=50 / FPS, frames=20), episode="ep7")
+    with pytest.raises(
+        DecodeError,
+        match=r"episode ep7, stream v, .*"
+        r"holds 10 frames in \[1\.667, 2\.333\) s but the episode has 20",
+    ):
+        scan_video(videos["h264"], segment=_segment(videos["h264"], 50, 20), episode="ep7")
 
 
 def test_missing_video_is_a_decode_error(tmp_path: Path) -> None:

@@ -19,6 +19,7 @@ from av.video.codeccontext import VideoCodecContext
 
 from tacdata.errors import DecodeError
 from tacdata.video.decode import set_threads
+from tacdata.video.errors import FFMPEG_ERRORS, decode_error
 from tacdata.video.scale import ScaleTo, frame_to_array
 
 __all__ = ["CODECS", "Packet", "PacketDecoder", "codec_of", "is_keyframe"]
@@ -113,7 +114,7 @@ class PacketDecoder:
         self._time_of = time_of or (lambda i: None)
         try:
             ctx = av.CodecContext.create(codec, "r")
-        except (av.error.FFmpegError, ValueError) as exc:
+        except (av.error.FFmpegError, ValueError) as exc:  # a capability probe, not a bad stream
             raise self._error(f"no {codec} decoder in this PyAV build ({exc})", None) from exc
         if not isinstance(ctx, VideoCodecContext):
             raise self._error(f"{codec} is not a video codec", None)
@@ -133,9 +134,9 @@ class PacketDecoder:
         self._sent += 1
         try:
             frames = self._ctx.decode(packet)
-        except av.error.FFmpegError as exc:
-            raise self._error(
-                f"{self.codec} packet {self._sent - 1} does not decode ({exc})", self._sent - 1
+        except FFMPEG_ERRORS as exc:
+            raise self._ffmpeg_error(
+                exc, f"{self.codec} packet {self._sent - 1} does not decode", self._sent - 1
             ) from exc
         yield from self._emit(frames)
 
@@ -143,8 +144,8 @@ class PacketDecoder:
         """Drain the decoder at the end of the stream; every packet must have produced a frame."""
         try:
             frames = self._ctx.decode(None)
-        except av.error.FFmpegError as exc:
-            raise self._error(f"{self.codec} stream does not decode at its end ({exc})", None) from exc
+        except FFMPEG_ERRORS as exc:
+            raise self._ffmpeg_error(exc, f"{self.codec} stream does not decode at its end", None) from exc
         yield from self._emit(frames)
         if self._next != self._sent:
             raise self._error(
@@ -165,7 +166,14 @@ class PacketDecoder:
             self._next += 1
             yield pts, frame_to_array(frame, size=self._size), bool(frame.key_frame)
 
-    def _error(self, message: str, index: int | None) -> DecodeError:
+    def _time_s(self, index: int | None) -> float | None:
         time_ns = self._time_of(index) if index is not None else None
-        time_s = time_ns / 1e9 if time_ns is not None else None
-        return DecodeError(message, time_s=time_s, **self._context)
+        return time_ns / 1e9 if time_ns is not None else None
+
+    def _error(self, message: str, index: int | None) -> DecodeError:
+        return DecodeError(message, time_s=self._time_s(index), **self._context)
+
+    def _ffmpeg_error(self, exc: BaseException, what: str, index: int | None) -> DecodeError:
+        return decode_error(
+            exc, what, hint="corrupt or truncated video data", time_s=self._time_s(index), **self._context
+        )
