@@ -18,6 +18,7 @@ import os
 import shutil
 from pathlib import Path
 
+from tacdata import interrupt
 from tacdata.errors import DatasetError
 
 __all__ = ["Transaction", "exchange", "sidecar"]
@@ -89,18 +90,23 @@ class Transaction:
         return self.work
 
     def commit(self) -> None:
-        """Swap the working copy in; afterwards ``out`` holds it and the old copy is gone."""
+        """Swap the working copy in; afterwards ``out`` holds it and the old copy is gone.
+
+        SIGINT/SIGTERM arriving during the swap stop the command once it is done
+        (:func:`tacdata.interrupt.deferred`), never between its renames.
+        """
         if not self.work.exists():
             raise DatasetError("nothing to commit: the working copy is missing", file=self.work)
-        if not self.out.exists():
-            self.work.replace(self.out)
-        elif exchange(self.work, self.out):
-            shutil.rmtree(self.work)
-        else:
-            self.out.replace(self.old)
-            self.work.replace(self.out)
-            shutil.rmtree(self.old)
-        self.fresh = False
+        with interrupt.deferred():
+            if not self.out.exists():
+                self.work.replace(self.out)
+            elif exchange(self.work, self.out):
+                shutil.rmtree(self.work)
+            else:
+                self.out.replace(self.old)
+                self.work.replace(self.out)
+                shutil.rmtree(self.old)
+            self.fresh = False
 
     def abort(self) -> None:
         """Drop the working copy; ``out`` is untouched."""
