@@ -74,6 +74,11 @@ def test_truncated_recording_recovers_to_its_last_complete_tick(
     names = [f"position/{j}" for j in ("j1", "j2", "j3", "j4", "j5", "j6", "j7", "gripper")]
     expected = full.matrix(names)[: written.frames].astype(np.float32)
     np.testing.assert_array_equal(state, expected)  # the recording's own rows, up to the cut
+    if fmt == "bag1":  # cut inside the index written at close: every chunk is there
+        in_index = tmp_path / "in_index.bag"
+        in_index.write_bytes(data[:-100])
+        (whole,) = open_episodes(in_index, {"truncated": "recover"})
+        assert len(whole.read_table("/joint_states")) == len(full)
 
 
 def test_session_recording_cut_mid_episode_recovers_its_last_episode(tiny_raw: Path, tmp_path: Path) -> None:

@@ -59,7 +59,15 @@ class BagStore:
         if self.truncated:
             self._recover(truncated)
             return
-        with self._open() as reader:
+        try:
+            opened = self._open()
+        except SourceError as exc:
+            if self.ros_version != 1 or "index" not in str(exc.__cause__):
+                raise
+            self.truncated = True  # cut inside the index the recorder was writing as it closed
+            self._recover(truncated)
+            return
+        with opened as reader:
             self._connections = [c._replace(owner=None) for c in reader.connections]
             self._start = _safe_int(lambda: reader.start_time)
             self._end = _safe_int(lambda: reader.end_time)
@@ -71,9 +79,9 @@ class BagStore:
         """Read a ROS 1 bag without its index chunk by chunk, or refuse it."""
         if policy is TruncatedPolicy.ERROR:
             raise SourceError(
-                "ROS 1 bag is truncated: it has no index (the recorder was interrupted). Refusing a "
-                "partial recording; set the source option truncated: recover to read every complete "
-                "chunk before the cut, or repair it with `rosbag reindex`",
+                "ROS 1 bag is truncated: its index is missing or cut short (the recorder was "
+                "interrupted). Refusing a partial recording; set the source option truncated: recover "
+                "to read every complete chunk before the cut, or repair it with `rosbag reindex`",
                 file=self._path,
             )
         scan = self._linear = scan_ros1(self._path)
