@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -123,16 +124,20 @@ def session_processes(sid: int) -> list[int]:
     return pids
 
 
-def short_plug() -> str:
-    """A ``plug`` preset of about 3 s instead of 10 s: a contact, a hold, a release."""
+@contextmanager
+def short_plug() -> Iterator[str]:
+    """A ``plug`` preset of about 3 s instead of 10 s (a contact, a hold, a release), registered
+    only while the session is recorded in this process: other tests see the five presets."""
     from tacdata.synth.tasks import PRESETS
 
     name = "short_plug"
-    PRESETS.setdefault(
-        name,
-        replace(PRESETS["plug"], name=name, approach_s=(0.3, 0.4), hold_s=(0.7, 0.8), post_s=(0.2, 0.3)),
+    PRESETS[name] = replace(
+        PRESETS["plug"], name=name, approach_s=(0.3, 0.4), hold_s=(0.7, 0.8), post_s=(0.2, 0.3)
     )
-    return name
+    try:
+        yield name
+    finally:
+        del PRESETS[name]
 
 
 def _tiny_dataset_options() -> IngestOptions:
@@ -148,9 +153,8 @@ def tiny_raw(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from tacdata.synth import SynthConfig, record_session
 
     root = tmp_path_factory.mktemp("faults raw")
-    record_session(
-        root, SynthConfig(tasks=(short_plug(),), episodes=3, seed=5, **TINY)
-    )  # in-process: sees the preset
+    with short_plug() as task:  # recorded in this process, which sees the preset
+        record_session(root, SynthConfig(tasks=(task,), episodes=3, seed=5, **TINY))
     return root
 
 
@@ -171,7 +175,8 @@ def tiny_extra(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from tacdata.synth import SynthConfig, record_session
 
     root = tmp_path_factory.mktemp("faults extra")
-    record_session(root, SynthConfig(tasks=(short_plug(),), episodes=1, seed=11, **TINY))
+    with short_plug() as task:
+        record_session(root, SynthConfig(tasks=(task,), episodes=1, seed=11, **TINY))
     return root
 
 

@@ -55,10 +55,14 @@ def index_missing(path: Path) -> bool:
         with path.open("rb") as f:
             if f.readline() != b"#ROSBAG V2.0\n":
                 return False
-            index_pos = Header.read(f, RecordType.BAGHEADER).get_uint64("index_pos")
+            header = Header.read(f, RecordType.BAGHEADER)
+            index_pos = header.get_uint64("index_pos")
+            chunks, connections = header.get_uint32("chunk_count"), header.get_uint32("conn_count")
     except (OSError, ReaderError):
         return False
-    return index_pos == 0 or index_pos >= size
+    if index_pos == size:  # an index of nothing ends the file: a bag recorded without messages
+        return bool(chunks or connections)
+    return index_pos == 0 or index_pos > size
 
 
 def scan_ros1(path: Path) -> Ros1Scan:
