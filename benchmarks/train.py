@@ -225,9 +225,7 @@ def main() -> int:
         else:
             env = torchcodec_env(Path(tmp))
             if env is not None:
-                print(
-                    "torchcodec: measured in a fresh process with PyAV's FFmpeg libraries on LD_LIBRARY_PATH"
-                )
+                print("torchcodec: each run in a fresh process, PyAV's FFmpeg libraries on LD_LIBRARY_PATH")
                 plains.append(("plain torchcodec", PlainInSubprocess(root, "torchcodec", env)))
         order = np.random.default_rng(0).permutation(len(stage1))[: args.samples].tolist()
         print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()), flush=True)
