@@ -92,7 +92,7 @@ class VideoIndex:
             segment: Read only from the keyframe before this segment to the first keyframe
                 at or after its end.
             decode: Also decode every packet and record which frames come out (slower; what
-                ``tacdata check --decode`` trusts).
+                ``tacdata check`` trusts unless ``--fast``).
             episode: Episode named by errors.
             stream: Stream named by errors (defaults to the segment's feature key).
 
