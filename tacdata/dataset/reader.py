@@ -35,7 +35,7 @@ from tacdata.errors import DatasetError, TacdataError
 from tacdata.schema import RigSchema, schema_from_dict
 from tacdata.video.segment import VideoSegment, video_segment
 
-__all__ = ["Episode", "TacdataDataset"]
+__all__ = ["Episode", "TacdataDataset", "episode_rows"]
 
 
 @dataclass(frozen=True)
@@ -250,25 +250,19 @@ class TacdataDataset:
                 than its metadata says.
         """
         path = self.data_path(episode)
-        wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
+        return episode_rows(path, index=episode.index, length=episode.length, columns=columns)
+
+    def data_file_rows(self, path: Path, columns: Sequence[str] | None = None) -> pa.Table:
+        """Every row of one data file (of :meth:`data_paths`), as stored: the order LeRobot's
+        dataset tools walk (phase write-back lines its values up with it).
+
+        Raises:
+            DatasetError: The file is unreadable.
+        """
         try:
-            table = pq.read_table(path, columns=wanted, filters=[("episode_index", "==", episode.index)])
+            return pq.read_table(path, columns=None if columns is None else list(columns))
         except (OSError, pa.ArrowException) as exc:
-            raise DatasetError(
-                f"cannot read the episode's data file ({exc})", file=path, episode=episode.episode_id
-            ) from exc
-        if table.num_rows != episode.length:
-            raise DatasetError(
-                f"the data file holds {table.num_rows} rows of the episode but meta/episodes says "
-                f"{episode.length}; the dataset is inconsistent (run `tacdata check`)",
-                file=path,
-                episode=episode.episode_id,
-            )
-        if "frame_index" in table.column_names:
-            table = table.sort_by("frame_index")
-        if columns is not None and "frame_index" not in columns:
-            table = table.drop_columns(["frame_index"])
-        return table
+            raise DatasetError(f"cannot read the data file ({exc})", file=path) from exc
 
     def data_paths(self) -> list[Path]:
         """Every data parquet file, sorted."""
@@ -428,3 +422,34 @@ class TacdataDataset:
 
     def _has_entries(self) -> bool:
         return any(isinstance(f.get(FEATURE_ENTRY), dict) for f in self.features.values())
+
+
+def episode_rows(path: Path, *, index: int, length: int, columns: Sequence[str] | None = None) -> pa.Table:
+    """Episode ``index``'s rows of data file ``path``, in frame order, ``length`` of them.
+
+    :meth:`TacdataDataset.rows` without the metadata: for readers that travel to worker
+    processes with only the episode's file, index and length (phases' ``DatasetEpisode``).
+
+    Raises:
+        DatasetError: The file is unreadable, or holds another number of the episode's rows.
+    """
+    episode_id = f"episode_{index:06d}"
+    wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
+    try:
+        table = pq.read_table(path, columns=wanted, filters=[("episode_index", "==", index)])
+    except (OSError, pa.ArrowException) as exc:
+        raise DatasetError(
+            f"cannot read the episode's data file ({exc})", file=path, episode=episode_id
+        ) from exc
+    if table.num_rows != length:
+        raise DatasetError(
+            f"the data file holds {table.num_rows} rows of the episode but meta/episodes says "
+            f"{length}; the dataset is inconsistent (run `tacdata check`)",
+            file=path,
+            episode=episode_id,
+        )
+    if "frame_index" in table.column_names:
+        table = table.sort_by("frame_index")
+    if columns is not None and "frame_index" not in columns:
+        table = table.drop_columns(["frame_index"])
+    return table

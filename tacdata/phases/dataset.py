@@ -5,8 +5,10 @@ what each video feature shows, the stored schema, episodes and their video spans
 :class:`DatasetEpisode` implements the :class:`~tacdata.sources.EpisodeReader` interface over
 one episode of a dataset written by ``tacdata ingest``, or of any v3.0 dataset given its
 gripper feature and tactile keys (:class:`~tacdata.phases.jobs.DatasetRigOptions`): numeric
-features are read from the data parquet, videos are decoded with PyAV inside the episode's
-span, and keyframe flags come from the decoded frames themselves.
+features are read from the data parquet through the owner's
+:func:`~tacdata.dataset.reader.episode_rows` (frame order, row count checked), videos are
+decoded with PyAV inside the episode's span, and keyframe flags come from the decoded frames
+themselves.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 from tacdata.dataset import TacdataDataset
 from tacdata.dataset.features import TactileMode
 from tacdata.dataset.format import INFO_FILE, is_dataset
+from tacdata.dataset.reader import episode_rows
 from tacdata.errors import DatasetError
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import GripperSpec, RigSchema, TaskSpec
@@ -99,8 +102,6 @@ class DatasetEpisode:
         return {"language_instruction": self._task, "fps": self.fps, "episode_index": self.index}
 
     def read_table(self, name: str) -> Table:
-        import pyarrow.parquet as pq
-
         feat = self._features.get(name)
         if feat is None or feat.get("dtype") in ("video", "image"):
             have = ", ".join(k for k, f in self._features.items() if f.get("dtype") != "video")
@@ -112,18 +113,12 @@ class DatasetEpisode:
             )
         timed = "timestamp" in self._features
         columns = [name, "frame_index", *(["timestamp"] if timed else [])]
-        try:
-            table = pq.read_table(self._data, columns=columns, filters=[("episode_index", "==", self.index)])
-        except (OSError, ValueError) as exc:  # pyarrow raises ArrowInvalid (a ValueError) on bad files
-            raise DatasetError(
-                f"cannot read data parquet ({exc})", episode=self.episode_id, file=self._data
-            ) from exc
-        order = np.argsort(table.column("frame_index").to_numpy())
-        values = _as_matrix(table.column(name).to_pylist())[order]
+        table = episode_rows(self._data, index=self.index, length=self.length, columns=columns)  # frame order
+        values = _as_matrix(table.column(name).to_pylist())
         names = _names(feat, values.shape[1])
         times = None
         if timed:  # LeRobot's per-frame timestamp, seconds from the episode start
-            seconds = np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)[order]
+            seconds = np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)
             times = np.round(seconds * 1e9).astype(np.int64)
         return Table(
             name=name, path=self._data, columns={n: values[:, j] for j, n in enumerate(names)}, time_ns=times

@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
+from tacdata.dataset import TacdataDataset
 from tacdata.dataset.format import (
     C_T_FEATURE,
     FEATURE_ENTRY,
@@ -119,8 +119,8 @@ def _per_row_values(
     root: Path, frames_path: Path, episodes: dict[int, int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Values in the row order LeRobot's tools walk: sorted data files, rows as stored."""
-    files = sorted((root / "data").glob("*/*.parquet"))
-    parts = [pq.read_table(f, columns=["episode_index", "frame_index"]) for f in files]
+    dataset = TacdataDataset.open(root)
+    parts = [dataset.data_file_rows(f, ["episode_index", "frame_index"]) for f in dataset.data_paths()]
     ep = np.concatenate([p.column("episode_index").to_numpy() for p in parts]).astype(np.int64)
     frame = np.concatenate([p.column("frame_index").to_numpy() for p in parts]).astype(np.int64)
     c_t = np.zeros(len(ep), dtype=np.float32)

@@ -20,6 +20,7 @@ from tacdata.dataset.format import (
     SOURCE_HASH_COLUMN,
     SOURCE_ID_COLUMN,
 )
+from tacdata.dataset.reader import episode_rows
 from tacdata.errors import DatasetError
 from tacdata.ingest import IngestResult
 from tacdata.schema import default_schema
@@ -54,6 +55,13 @@ def test_reads_layout_videos_episodes_segments_and_provenance(
     assert rows.column_names == ["action"] and rows.num_rows == ep.length
     frames = ds.rows(ep)["frame_index"].to_pylist()
     assert frames == list(range(ep.length))
+    with pytest.raises(DatasetError, match=rf"holds {ep.length} rows of the episode but meta/episodes says"):
+        episode_rows(ds.data_path(ep), index=ep.index, length=ep.length + 1)  # what phases' workers call
+    stored = [ds.data_file_rows(f, ["episode_index"]) for f in ds.data_paths()]  # write-back's row order
+    assert all(t.column_names == ["episode_index"] for t in stored)
+    assert sorted(i for t in stored for i in t["episode_index"].to_pylist()) == [
+        e.index for e in ds.episodes for _ in range(e.length)
+    ]
     written = {w.episode_index: w.source_id for w in result.written}
     for e in ds.episodes:
         prov = ds.provenance(e)
