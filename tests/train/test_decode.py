@@ -9,7 +9,7 @@ import pytest
 import torch
 from lerobot.datasets.video_utils import decode_video_frames
 
-from tacdata.errors import DatasetError
+from tacdata.errors import DatasetError, DecodeError
 from tacdata.train import DatasetIndex, FrameDecoder, LeRobotFrameDecoder
 
 
@@ -82,3 +82,13 @@ def test_decoder_survives_pickling(train_dataset: Path) -> None:
     first = decoder.decode(path, [0.0])
     clone = pickle.loads(pickle.dumps(decoder))
     np.testing.assert_array_equal(clone.decode(path, [0.0]), first)
+
+
+def test_a_broken_video_is_a_decode_error_naming_the_file(train_dataset: Path, tmp_path: Path) -> None:
+    index = DatasetIndex.open(train_dataset)
+    path, _ = index.episodes[0].videos["observation.images.canvas"]
+    broken = tmp_path / "canvas.mp4"
+    broken.write_bytes(b"\0" * 4096 + path.read_bytes()[4096:])  # its header overwritten
+    with pytest.raises(DecodeError, match=r"cannot demux video \(.+\); the file is missing") as err:
+        FrameDecoder().decode(broken, [0.0])
+    assert err.value.file == str(broken)
