@@ -27,11 +27,17 @@ __all__ = [
     "check_lerobot_version",
     "compute_numeric_stats",
     "create_dataset",
+    "dataset_metadata",
+    "decode_video_frames",
+    "feature_stats",
     "load_dataset",
+    "load_stats",
+    "modify_features",
     "open_for_append",
     "save_episode_data",
     "save_episode_meta",
     "save_episode_video",
+    "write_stats",
 ]
 
 #: The lerobot release whose internals this module uses (the last one on Python 3.11).
@@ -129,6 +135,52 @@ def load_dataset(
         video_backend=video_backend,
         delta_timestamps=delta_timestamps,
     )
+
+
+def dataset_metadata(root: Path, *, repo_id: str | None = None) -> Any:
+    """``LeRobotDatasetMetadata`` of a local dataset, offline."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    _offline()
+    return LeRobotDatasetMetadata(repo_id or f"local/{Path(root).name}", root=root)
+
+
+def modify_features(dataset: LeRobotDataset, **changes: Any) -> LeRobotDataset:
+    """LeRobot's ``dataset_tools.modify_features`` (add / remove features into a new folder)."""
+    from lerobot.datasets.dataset_tools import modify_features as lerobot_modify_features
+
+    return lerobot_modify_features(dataset, **changes)
+
+
+def load_stats(root: Path) -> dict[str, Any] | None:
+    """``meta/stats.json`` as LeRobot reads it (arrays), ``None`` when absent."""
+    from lerobot.datasets.utils import load_stats as lerobot_load_stats
+
+    stats: dict[str, Any] | None = lerobot_load_stats(Path(root))
+    return stats
+
+
+def write_stats(stats: Mapping[str, Any], root: Path) -> None:
+    """Write ``meta/stats.json`` in LeRobot's format."""
+    from lerobot.datasets.utils import write_stats as lerobot_write_stats
+
+    lerobot_write_stats(dict(stats), Path(root))
+
+
+def feature_stats(array: Any, *, axis: Any, keepdims: bool, quantiles: bool = False) -> dict[str, Any]:
+    """LeRobot's statistics of one feature (``get_feature_stats``; with ``quantiles`` its defaults)."""
+    from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+
+    if quantiles:
+        return dict(get_feature_stats(array, axis=axis, keepdims=keepdims, quantile_list=DEFAULT_QUANTILES))
+    return dict(get_feature_stats(array, axis=axis, keepdims=keepdims))
+
+
+def decode_video_frames(path: Path, times_s: list[float], tolerance_s: float, backend: str) -> Any:
+    """LeRobot's own frame decoder (``video_utils.decode_video_frames``): frames nearest each time."""
+    from lerobot.datasets.video_utils import decode_video_frames as lerobot_decode
+
+    return lerobot_decode(Path(path), times_s, tolerance_s, backend)
 
 
 def compute_numeric_stats(

@@ -16,7 +16,6 @@ skips done episodes and rewrites the metadata, which is derived from the source 
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,10 +79,9 @@ def export_v21(
     out = Path(out)
     keys = _video_keys(source, video_keys)
     _check_out(out, source)
-    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from tacdata.dataset.lerobot import dataset_metadata
 
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    lr_meta = LeRobotDatasetMetadata(f"local/{source.root.name}", root=source.root)
+    lr_meta = dataset_metadata(source.root)
     result = ExportResult(out=out, video_keys=keys)
     tasks = {task: i for i, task in enumerate(source.tasks)}
     lines_episodes, lines_stats = [], []

@@ -66,7 +66,7 @@ class VideoSampler:
 
 def reduce_video_stats(samples: np.ndarray) -> dict[str, np.ndarray]:
     """LeRobot's ``compute_episode_stats`` entry for a video feature, from its sample."""
-    from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+    from tacdata.dataset.lerobot import feature_stats
 
-    stats = get_feature_stats(samples, axis=(0, 2, 3), keepdims=True, quantile_list=DEFAULT_QUANTILES)
+    stats = feature_stats(samples, axis=(0, 2, 3), keepdims=True, quantiles=True)
     return {k: v if k == "count" else np.squeeze(v / 255.0, axis=0) for k, v in stats.items()}

@@ -78,12 +78,11 @@ def write_back(root: Path, frames_path: Path, episodes: dict[int, int], *, optio
 def _write_back_locked(
     root: Path, frames_path: Path, episodes: dict[int, int], options: PhaseOptions
 ) -> None:
-    from lerobot.datasets.dataset_tools import modify_features
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tacdata.dataset.lerobot import load_dataset, modify_features
 
     c_t, kept, label = _per_row_values(root, frames_path, episodes)
     entries = _entries(options)
-    dataset = LeRobotDataset(repo_id=_repo_id(root), root=root, video_backend="pyav")
+    dataset = load_dataset(root, repo_id=_repo_id(root), video_backend="pyav")
     present = [f for f in FEATURES if f in dataset.meta.features]
     txn = Transaction(root)
     stripped = sidecar(root, "phases-strip")
@@ -141,12 +140,11 @@ def _per_row_values(
 
 def _add_stats(root: Path, values: dict[str, np.ndarray]) -> None:
     """Dataset statistics of the new features (LeRobot's own stats function and file format)."""
-    from lerobot.datasets.compute_stats import get_feature_stats
-    from lerobot.datasets.utils import load_stats, write_stats
+    from tacdata.dataset.lerobot import feature_stats, load_stats, write_stats
 
     stats = load_stats(root) or {}
     for key, array in values.items():
-        stats[key] = get_feature_stats(array.astype(np.float64)[:, None], axis=0, keepdims=False)
+        stats[key] = feature_stats(array.astype(np.float64)[:, None], axis=0, keepdims=False)
     write_stats(stats, root)
 
 

@@ -210,7 +210,8 @@ class LeRobotFrameDecoder:
     def decode(self, path: Path, times_s: Sequence[float]) -> np.ndarray:
         """Frames nearest each time as ``(N, H, W, 3)`` uint8, decoded by LeRobot (pyav backend)."""
         import torch
-        from lerobot.datasets.video_utils import decode_video_frames
+
+        from tacdata.dataset.lerobot import decode_video_frames
 
         try:
             with warnings.catch_warnings():  # torchvision's video API deprecation notice, every call

@@ -15,11 +15,12 @@ tactile view and per episode (DESIGN.md, "Tactile values"):
 
 The blur is upstream's own call, ``cv2.GaussianBlur(cleaned, (0, 0), sigma)`` on float32
 (kernel of ``round(8 sigma + 1) | 1`` taps, reflect-101 borders), one frame at a time and only
-on frames with a pixel above the noise floor (a blur of zeros is zeros). Inside a ``DataLoader``
-worker OpenCV is set to one thread (:func:`single_threaded_cv2`, once per process): the workers
-already fill the cores, and a forked child must not lean on the thread pool its parent started
-(OpenCV's pthreads pool has hung forked children before, opencv/opencv#5150); a test checks
-that forked workers, with the parent's pool in use, give the single-process maps.
+on frames with a pixel above the noise floor (a blur of zeros is zeros). A forked child must
+not touch the OpenCV thread pool its parent started, not even to resize it (it hangs in
+``pthread_cond_destroy``, opencv/opencv#5150): a fork hook sets the parent to one thread just
+before each fork and restores its setting after, so every forked ``DataLoader`` worker runs
+OpenCV inline on one thread. A test checks that forked workers, with the parent's pool in use,
+give the single-process maps.
 """
 
 from __future__ import annotations
@@ -41,7 +42,6 @@ __all__ = [
     "TactileMode",
     "TactileTransform",
     "compute_baseline",
-    "single_threaded_cv2",
     "to_gray",
 ]
 
@@ -61,24 +61,28 @@ def to_gray(rgb: np.ndarray) -> np.ndarray:
     return rgb.astype(np.float32) @ GRAY_WEIGHTS
 
 
-_CV2_CONFIGURED_PID: int | None = None
+_PARENT_THREADS: list[int] = []
 
 
-def single_threaded_cv2() -> None:
-    """Run OpenCV on one thread in a ``DataLoader`` worker; a no-op elsewhere and after the first call.
+def _cv2_one_thread_before_fork() -> None:
+    """Before a fork: bring OpenCV down to one thread in the parent, which owns its pool.
 
-    Checked per process id, so every forked worker sets it once for itself; the main process
-    keeps whatever OpenCV setting its user chose.
+    A forked child inherits the pool's state but not its threads: a pool call there, or
+    ``cv2.setNumThreads`` there, waits on threads that do not exist (``pthread_cond_destroy``
+    hangs; opencv/opencv#5150). Stopped in the parent, the child's OpenCV runs inline, one
+    thread per ``DataLoader`` worker (the workers already fill the cores).
     """
-    global _CV2_CONFIGURED_PID
-    pid = os.getpid()
-    if pid == _CV2_CONFIGURED_PID:
-        return
-    import torch.utils.data
+    _PARENT_THREADS.append(cv2.getNumThreads())
+    cv2.setNumThreads(1)
 
-    if torch.utils.data.get_worker_info() is not None:
-        cv2.setNumThreads(1)
-    _CV2_CONFIGURED_PID = pid
+
+def _cv2_restore_after_fork() -> None:
+    """After a fork, in the parent: its own OpenCV thread setting again."""
+    if _PARENT_THREADS:
+        cv2.setNumThreads(_PARENT_THREADS.pop())
+
+
+os.register_at_fork(before=_cv2_one_thread_before_fork, after_in_parent=_cv2_restore_after_fork)
 
 
 def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -192,7 +196,6 @@ def _blur_nonzero(frames: np.ndarray, sigma: float) -> None:
     busy = np.flatnonzero(frames.reshape(len(frames), -1).any(axis=1))
     if not len(busy):
         return
-    single_threaded_cv2()
     for k in busy.tolist():
         cv2.GaussianBlur(frames[k], (0, 0), sigmaX=sigma, sigmaY=sigma, dst=frames[k])
 
