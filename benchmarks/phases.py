@@ -217,13 +217,16 @@ def episode_costs(root: Path, repeats: int) -> dict[str, float]:
 def audit_part(root: Path, work: Path, videos: list[Path], args: argparse.Namespace) -> int:
     """Part 4 alone: one lag, two lags from one decode, and the audit (best of ``repeats``)."""
     best: dict[str, float] = {}
-    for _ in range(args.repeats):
-        for key, fn in (
-            ("decode", lambda: decode_baseline(videos, one_thread=True)[0]),
-            ("lag1", lambda: analysis(root, work / "o1", 1, False)),
-            ("lag15", lambda: analysis(root, work / "o15", 1, False, (1, 5))),
-            ("audit", lambda: audit(root, work / "oa", 1)),
-        ):
+    runs = [
+        ("decode", lambda: decode_baseline(videos, one_thread=True)[0]),
+        ("lag1", lambda: analysis(root, work / "o1", 1, False)),
+        ("lag15", lambda: analysis(root, work / "o15", 1, False, (1, 5))),
+        ("audit", lambda: audit(root, work / "oa", 1)),
+    ]
+    for r in range(args.repeats):
+        # every other round in reverse: the shared machine's speed drifts within a run, and a
+        # fixed order would charge the drift to whichever measurement comes last
+        for key, fn in runs if r % 2 == 0 else runs[::-1]:
             best[key] = min(best.get(key, float("inf")), fn())
     best.update(episode_costs(root, args.repeats))
     results = {
