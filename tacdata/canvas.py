@@ -65,6 +65,26 @@ class Tile:
     fit: Fit
     source: str
 
+    def fits(self, width: int, height: int) -> bool:
+        """Whether the tile has a positive size and lies inside a ``width`` x ``height`` canvas."""
+        return (
+            self.w > 0
+            and self.h > 0
+            and self.x >= 0
+            and self.y >= 0
+            and self.x + self.w <= width
+            and self.y + self.h <= height
+        )
+
+    def overlaps(self, other: Tile) -> bool:
+        """Whether the two tiles share a pixel."""
+        return (
+            self.x < other.x + other.w
+            and other.x < self.x + self.w
+            and self.y < other.y + other.h
+            and other.y < self.y + self.h
+        )
+
     def scaled_size(self, src_w: int, src_h: int) -> tuple[int, int]:
         """``(width, height)`` a ``src_w`` x ``src_h`` image is resized to before it is cropped.
 
@@ -192,14 +212,7 @@ class CanvasLayout:
             if t.name in seen:
                 raise SchemaError(f"duplicate tile name {t.name!r}", stream="canvas")
             seen.add(t.name)
-            if (
-                t.w <= 0
-                or t.h <= 0
-                or t.x < 0
-                or t.y < 0
-                or t.x + t.w > self.width
-                or t.y + t.h > self.height
-            ):
+            if not t.fits(self.width, self.height):
                 raise SchemaError(
                     f"tile {t.name!r} at x={t.x}, y={t.y}, {t.w}x{t.h} does not fit the "
                     f"{self.width}x{self.height} canvas",

@@ -437,14 +437,7 @@ def _compare_stats(key: str, data: np.ndarray, stored: object, report: CheckRepo
 def _check_tiles(layout: CanvasLayout, key: str, report: CheckReport) -> None:
     """Every tile inside the canvas and none overlapping another."""
     for tile in layout.tiles:
-        if (
-            tile.w <= 0
-            or tile.h <= 0
-            or tile.x < 0
-            or tile.y < 0
-            or tile.x + tile.w > layout.width
-            or (tile.y + tile.h > layout.height)
-        ):
+        if not tile.fits(layout.width, layout.height):
             report.error(
                 "canvas",
                 f"tile {tile.name} ({tile.w}x{tile.h} at x={tile.x}, y={tile.y}) does not fit the "
@@ -454,7 +447,7 @@ def _check_tiles(layout: CanvasLayout, key: str, report: CheckReport) -> None:
     tiles = list(layout.tiles)
     for i, a in enumerate(tiles):
         for b in tiles[i + 1 :]:
-            if a.x < b.x + b.w and b.x < a.x + a.w and a.y < b.y + b.h and b.y < a.y + a.h:
+            if a.overlaps(b):
                 report.error("canvas", f"tiles {a.name} and {b.name} overlap", feature=key)
 
 
