@@ -39,34 +39,27 @@ def _env(folder: Path) -> dict[str, str]:
     return env
 
 
+def _run_with_libs(command: list[str], folder: Path) -> subprocess.CompletedProcess[str]:
+    """``command`` in a fresh process with only ``folder`` added to the library path."""
+    return subprocess.run(
+        command, env=_env(folder), capture_output=True, text=True, timeout=300, check=False
+    )
+
+
 def test_lerobot_default_backend_and_dataset_viz_on_ingested_dataset(
     full_dataset: tuple[Path, IngestResult], tmp_path: Path
 ) -> None:
     root, _ = full_dataset
     folder = link_libs(tmp_path / "ffmpeg")
     assert (folder / "libavutil.so.59").resolve().parent.name == "av.libs"
-    run = subprocess.run(
-        [sys.executable, "-c", _DEFAULT_BACKEND, str(root)],
-        env=_env(folder),
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    run = _run_with_libs([sys.executable, "-c", _DEFAULT_BACKEND, str(root)], folder)
     assert run.returncode == 0, run.stderr[-3000:]
     backend, worst = run.stdout.split()
     assert backend == "torchcodec" and float(worst) <= 1 / 255 + 1e-6
     viz = Path(sys.executable).with_name("lerobot-dataset-viz")
     out = tmp_path / "viz"
     args = ["--repo-id", "t/viz", "--root", str(root), "--episode-index", "0", "--save", "1"]
-    run = subprocess.run(
-        [str(viz), *args, "--output-dir", str(out), "--num-workers", "0"],
-        env=_env(folder),
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    run = _run_with_libs([str(viz), *args, "--output-dir", str(out), "--num-workers", "0"], folder)
     assert run.returncode == 0, run.stderr[-3000:]
     (rrd,) = out.glob("*.rrd")
     assert rrd.stat().st_size > 10_000
