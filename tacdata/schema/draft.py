@@ -172,8 +172,8 @@ class _Drafter:
                     f"{topic.topic}: 16-bit depth; depth_max {self.opts.depth_max} raw units (4 m in mm) "
                     "become white in the 8-bit video"
                 )
-            self.streams[self._unique(_stream_name(topic.topic))] = spec
-            self.topics[next(reversed(self.streams))] = topic
+            name = self._unique(_stream_name(topic.topic))
+            self.streams[name], self.topics[name] = spec, topic
         if left_out:
             more = f", and {len(left_out) - 5} more" if len(left_out) > 5 else ""
             self.notes.append(f"left out (too few messages to align): {', '.join(left_out[:5])}{more}")
