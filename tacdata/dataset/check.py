@@ -330,7 +330,7 @@ def _check_videos(
 def _index(path: Path, *, decode: bool) -> VideoIndex:
     """The whole file's index; with ``decode`` its frame times are those the decoder produces."""
     if decode:
-        from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
+        from tacdata.video.ffmpeg_log import ffmpeg_quiet
 
         ffmpeg_quiet()  # PyAV's Python log callback can deadlock threaded decoders
     return VideoIndex.read(path, decode=decode)

@@ -192,7 +192,7 @@ class TacdataWriter:
 
 
 def _ffmpeg_quiet() -> None:
-    from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
+    from tacdata.video.ffmpeg_log import ffmpeg_quiet
 
     ffmpeg_quiet()
 

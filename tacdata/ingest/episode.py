@@ -26,7 +26,6 @@ from tacdata.dataset.alignment_report import AlignmentReport, ClockReport
 from tacdata.dataset.provenance import SourceFile
 from tacdata.errors import SourceError, TacdataError
 from tacdata.faults import fault_point
-from tacdata.ingest.ffmpeg_log import ffmpeg_quiet
 from tacdata.ingest.frames import FrameCursor
 from tacdata.ingest.numeric import read_numeric
 from tacdata.ingest.options import IngestOptions, TactileMode, VideoFeature, VideoKind
@@ -38,6 +37,7 @@ from tacdata.sources.base import EpisodeReader, StreamInfo
 from tacdata.sources.presence import require_streams
 from tacdata.video.decode import count_frames
 from tacdata.video.encode import VideoEncoder
+from tacdata.video.ffmpeg_log import ffmpeg_quiet
 from tacdata.video.scale import ScaleTo
 
 __all__ = [

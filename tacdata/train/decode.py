@@ -25,6 +25,7 @@ import numpy as np
 
 from tacdata.errors import DecodeError
 from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.ffmpeg_log import no_python_log_callback
 from tacdata.video.index import IndexCache, VideoIndex
 
 __all__ = ["FrameDecoder", "LeRobotFrameDecoder"]
@@ -53,6 +54,7 @@ class _OpenVideo:
         except FFMPEG_ERRORS as exc:
             raise decode_error(exc, "cannot open video", file=path) from exc
         self.stream = self.container.streams.video[0]
+        no_python_log_callback()  # FFmpeg's threads must not log through Python (it deadlocks)
         if threads is not None:
             self.stream.thread_type = "SLICE" if threads == 1 else "AUTO"
             self.stream.thread_count = threads

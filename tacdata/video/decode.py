@@ -12,6 +12,7 @@ import av
 import numpy as np
 
 from tacdata.video.errors import FFMPEG_ERRORS, decode_error
+from tacdata.video.ffmpeg_log import no_python_log_callback
 from tacdata.video.index import VideoIndex
 from tacdata.video.scale import ScaleTo, frame_to_array
 from tacdata.video.segment import VideoSegment
@@ -81,9 +82,12 @@ def set_threads(codec_context: av.CodecContext, threads: bool) -> None:
     ``threads=False`` means one thread, not FFmpeg's default: that default is slice threading
     with one thread per core, whose per-row hand-offs (HEVC wavefronts) cost about a fifth
     more CPU than decoding on one thread, and which oversubscribes the cores when episodes
-    already decode in parallel processes.
+    already decode in parallel processes. Frame threads must not log through PyAV's Python
+    callback (it deadlocks freeing the decoder, :mod:`tacdata.video.ffmpeg_log`), so turning
+    them on routes FFmpeg's logs to its C callback first.
     """
     if threads:
+        no_python_log_callback()
         codec_context.thread_type = "AUTO"
     else:
         codec_context.thread_count = 1

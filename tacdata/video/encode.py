@@ -11,6 +11,7 @@ import av
 import numpy as np
 
 from tacdata.errors import TacdataError
+from tacdata.video.ffmpeg_log import no_python_log_callback
 
 __all__ = ["VideoEncoder", "VideoSettings"]
 
@@ -81,6 +82,7 @@ class VideoEncoder:
     def __init__(self, path: Path, *, width: int, height: int, fps: int, settings: VideoSettings) -> None:
         self.path = Path(path)
         self.frames = 0
+        no_python_log_callback()  # encoder threads must not log through Python (it deadlocks)
         self._container: av.container.OutputContainer | None = av.open(str(self.path), mode="w")
         stream = self._container.add_stream(settings.codec, rate=fps, options=settings.encoder_options())
         if not isinstance(stream, av.VideoStream):

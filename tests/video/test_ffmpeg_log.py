@@ -1,0 +1,78 @@
+"""FFmpeg's threads never log through PyAV's Python callback (it deadlocks freeing a decoder).
+
+Seen as a hang in ``avcodec_free_context``: a generator of frames closed mid-stream while a
+frame thread waited for the GIL inside PyAV's log callback, which ``import torchvision.io``
+(LeRobot imports it) installs.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+
+import av
+import av.logging
+import pytest
+
+from tacdata.errors import DecodeError
+from tacdata.sources.messages.video import PacketDecoder
+from tacdata.video.decode import set_threads
+
+#: An HEVC parameter set FFmpeg rejects with a log line (``vps_reserved_three_2bits``).
+BAD_HEVC = b"\x00\x00\x01\x40\x01" + bytes(range(256)) * 4
+
+
+@pytest.fixture
+def python_log_callback() -> Iterator[list[logging.LogRecord]]:
+    """PyAV's Python callback installed, as ``import torchvision.io`` does; the records it gets."""
+    records: list[logging.LogRecord] = []
+
+    class Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            records.append(record)
+
+    handler = Keep(level=logging.DEBUG)
+    logger = logging.getLogger("libav")
+    logger.addHandler(handler)
+    skip = av.logging.get_skip_repeated()
+    av.logging.set_skip_repeated(False)  # each test logs the same line
+    av.logging.set_level(av.logging.ERROR)
+    try:
+        yield records
+    finally:
+        av.logging.set_level(None)
+        av.logging.set_skip_repeated(skip)
+        logger.removeHandler(handler)
+
+
+def _decode_bad(ctx: av.CodecContext) -> None:
+    try:
+        ctx.decode(av.Packet(BAD_HEVC))
+        ctx.decode(None)
+    except av.error.FFmpegError:
+        pass
+
+
+def test_the_callback_would_catch_the_log_line(python_log_callback: list[logging.LogRecord]) -> None:
+    """The probe works: without tacdata's guard the line reaches Python's logging."""
+    ctx = av.CodecContext.create("hevc", "r")
+    ctx.thread_type = "AUTO"
+    _decode_bad(ctx)
+    assert python_log_callback, "FFmpeg logged nothing through the Python callback"
+
+
+def test_frame_threads_log_through_ffmpegs_own_callback(python_log_callback: list[logging.LogRecord]) -> None:
+    ctx = av.CodecContext.create("hevc", "r")
+    set_threads(ctx, True)
+    _decode_bad(ctx)
+    assert not python_log_callback
+
+
+def test_packet_decoder_threads_do_not_log_through_python(
+    python_log_callback: list[logging.LogRecord],
+) -> None:
+    decoder = PacketDecoder("hevc", threads=True)
+    with pytest.raises(DecodeError):
+        list(decoder.decode(BAD_HEVC))
+        list(decoder.flush())
+    assert not python_log_callback
