@@ -94,12 +94,81 @@ def test_raw_images() -> None:
         assert np.array_equal(out[:, :, 0], want) and out[:, :, 0].max() == 255
     with pytest.raises(DecodeError, match=r"16-bit image \(16uc1\) needs a fixed scale .* set `depth_max`"):
         raw_to_rgb(_raw("16UC1", depth))
-    with pytest.raises(DecodeError, match=r"raw image encoding 'yuv422' is not supported"):
-        raw_to_rgb(_raw("yuv422", rgb))
+    with pytest.raises(DecodeError, match=r"raw image encoding 'rgb16' is not supported"):
+        raw_to_rgb(_raw("rgb16", rgb))
     short = _raw("rgb8", rgb)
     short["data"] = short["data"][:-1]
     with pytest.raises(DecodeError, match=r"raw image 5x6 rgb8 needs 90 bytes \(step 15\), message has 89"):
         raw_to_rgb(short)
+
+
+def _blocks_image(h: int = 16, w: int = 24) -> np.ndarray:
+    """RGB in 8x8 blocks of one colour: away from block edges, chroma subsampling (and
+    FFmpeg's chroma filter) keeps it, so a conversion is exact up to YUV rounding."""
+    rng = np.random.default_rng(1)
+    blocks = rng.integers(40, 216, (h // 8, w // 8, 3), dtype=np.uint8)
+    return np.repeat(np.repeat(blocks, 8, axis=0), 8, axis=1)
+
+
+@pytest.mark.parametrize(
+    ("encoding", "ffmpeg_format"),
+    [
+        ("yuv422", "uyvy422"),
+        ("uyvy", "uyvy422"),
+        ("yuv422_yuy2", "yuyv422"),
+        ("yuyv", "yuyv422"),
+        ("nv12", "nv12"),
+        ("nv21", "nv21"),
+    ],
+)
+def test_yuv_camera_formats_match_ffmpegs_conversion(encoding: str, ffmpeg_format: str) -> None:
+    """What UVC cameras (DIGIT, GelSight Mini via usb_cam) and Jetsons publish, packed by FFmpeg."""
+    import av
+
+    rgb = _blocks_image()
+    h, w = rgb.shape[:2]
+    frame = av.VideoFrame.from_ndarray(rgb, format="rgb24").reformat(format=ffmpeg_format)
+    step = w * 2 if ffmpeg_format.endswith("422") else w
+    heights = [h] if ffmpeg_format.endswith("422") else [h, h // 2]
+    data = b"".join(  # FFmpeg's planes without their row padding
+        np.frombuffer(bytes(p), np.uint8).reshape(rows, p.line_size)[:, :step].tobytes()
+        for p, rows in zip(frame.planes, heights, strict=True)
+    )
+    out = raw_to_rgb({"encoding": encoding, "height": h, "width": w, "step": step, "data": data})
+    assert out.shape == (h, w, 3) and out.dtype == np.uint8
+    inner = np.zeros((h, w), bool)
+    for y in range(0, h, 8):
+        for x in range(0, w, 8):
+            inner[y + 2 : y + 6, x + 2 : x + 6] = True
+    assert np.abs(out.astype(int) - rgb)[inner].max() <= 3  # limited-range YUV rounding both ways
+
+
+@pytest.mark.parametrize(
+    ("encoding", "pattern"),
+    [("bayer_rggb8", "RGGB"), ("bayer_bggr8", "BGGR"), ("bayer_gbrg8", "GBRG"), ("bayer_grbg8", "GRBG")],
+)
+def test_bayer_patterns_demosaic_to_their_own_colours(encoding: str, pattern: str) -> None:
+    """A one-colour scene mosaicked by the pattern comes back as that colour (R and B not swapped)."""
+    colour = {"R": 200, "G": 100, "B": 50}
+    h, w = 8, 10
+    mosaic = np.empty((h, w), np.uint8)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            mosaic[dy::2, dx::2] = colour[pattern[2 * dy + dx]]
+    out = raw_to_rgb({"encoding": encoding, "height": h, "width": w, "step": w, "data": mosaic.tobytes()})
+    assert out.shape == (h, w, 3)
+    assert np.array_equal(out[2:-2, 2:-2].reshape(-1, 3), np.tile([200, 100, 50], ((h - 4) * (w - 4), 1)))
+
+
+def test_camera_format_errors_name_the_fix() -> None:
+    odd = {"encoding": "yuyv", "height": 4, "width": 5, "step": 10, "data": bytes(40)}
+    with pytest.raises(DecodeError, match=r"5x4 yuyv: chroma is shared by pixel pairs, so the width"):
+        raw_to_rgb(odd)
+    short = {"encoding": "nv12", "height": 4, "width": 4, "step": 4, "data": bytes(16)}
+    with pytest.raises(DecodeError, match=r"raw image 4x4 nv12 needs 24 bytes \(step 4\), message has 16"):
+        raw_to_rgb(short)
+    bgra = np.arange(2 * 3 * 4, dtype=np.uint8).reshape(2, 3, 4)
+    assert np.array_equal(raw_to_rgb(_raw("8UC4", bgra)), bgra[:, :, 2::-1])
 
 
 def test_compressed_images() -> None:

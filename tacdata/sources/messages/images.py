@@ -1,8 +1,12 @@
 """Image messages to ``(H, W, 3)`` uint8 RGB arrays.
 
 Raw images (``sensor_msgs/Image``, ``foxglove.RawImage``): ``rgb8``, ``bgr8``, ``rgba8``,
-``bgra8``, ``mono8``, and 16-bit depth (``mono16``, ``16UC1``) scaled to 8 bits by a fixed,
-declared ``depth_max`` (the raw value shown white; never per frame, never silently).
+``bgra8``, ``mono8`` (and OpenCV's ``8UC1``/``8UC3``/``8UC4``, read as BGR); the camera formats
+UVC devices and Jetsons publish, converted by OpenCV as ``cv_bridge`` does: YUV 4:2:2
+(``yuv422``/``uyvy`` = UYVY, ``yuv422_yuy2``/``yuyv`` = YUYV), NV12/NV21 and 8-bit Bayer
+(``bayer_rggb8``, ``bayer_bggr8``, ``bayer_gbrg8``, ``bayer_grbg8``); and 16-bit depth
+(``mono16``, ``16UC1``) scaled to 8 bits by a fixed, declared ``depth_max`` (the raw value
+shown white; never per frame, never silently).
 Compressed images (``sensor_msgs/CompressedImage``, ``foxglove.CompressedImage``): JPEG and
 PNG through OpenCV.
 """
@@ -25,11 +29,39 @@ RAW_ENCODINGS: dict[str, tuple[int, int]] = {
     "8uc3": (3, 1),
     "rgba8": (4, 1),
     "bgra8": (4, 1),
+    "8uc4": (4, 1),
     "mono8": (1, 1),
     "8uc1": (1, 1),
     "mono16": (1, 2),
     "16uc1": (1, 2),
+    "yuv422": (2, 1),
+    "uyvy": (2, 1),
+    "yuv422_yuy2": (2, 1),
+    "yuyv": (2, 1),
+    "bayer_rggb8": (1, 1),
+    "bayer_bggr8": (1, 1),
+    "bayer_gbrg8": (1, 1),
+    "bayer_grbg8": (1, 1),
+    "nv12": (1, 1),
+    "nv21": (1, 1),
 }
+
+#: Encodings OpenCV converts to RGB, by the name of its ``cvtColor`` code. OpenCV names a Bayer
+#: pattern by its second row, so ROS's ``rggb`` is OpenCV's ``BG`` (as in ``cv_bridge``).
+_OPENCV_CODES = {
+    "yuv422": "COLOR_YUV2RGB_UYVY",
+    "uyvy": "COLOR_YUV2RGB_UYVY",
+    "yuv422_yuy2": "COLOR_YUV2RGB_YUY2",
+    "yuyv": "COLOR_YUV2RGB_YUY2",
+    "bayer_rggb8": "COLOR_BayerBG2RGB",
+    "bayer_bggr8": "COLOR_BayerRG2RGB",
+    "bayer_gbrg8": "COLOR_BayerGR2RGB",
+    "bayer_grbg8": "COLOR_BayerGB2RGB",
+    "nv12": "COLOR_YUV2RGB_NV12",
+    "nv21": "COLOR_YUV2RGB_NV21",
+}
+#: Semi-planar formats: a full-size Y plane, then a half-height interleaved chroma plane.
+_SEMI_PLANAR = ("nv12", "nv21")
 
 
 def raw_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
@@ -55,13 +87,17 @@ def raw_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
     data = as_bytes(get(msg, "data", b""))
     if height <= 0 or width <= 0:
         raise DecodeError(f"raw image has an empty size {width}x{height}")
-    if step < width * channels * depth or len(data) < height * step:
+    # the chroma plane of NV12/NV21 adds half the rows again, at the same step
+    stored_rows = height * 3 // 2 if encoding in _SEMI_PLANAR else height
+    if step < width * channels * depth or len(data) < stored_rows * step:
         raise DecodeError(
-            f"raw image {width}x{height} {encoding} needs {height * step} bytes (step {step}), "
+            f"raw image {width}x{height} {encoding} needs {stored_rows * step} bytes (step {step}), "
             f"message has {len(data)}"
         )
-    rows = np.frombuffer(data, dtype=np.uint8, count=height * step).reshape(height, step)
+    rows = np.frombuffer(data, dtype=np.uint8, count=stored_rows * step).reshape(stored_rows, step)
     pixels = rows[:, : width * channels * depth]
+    if encoding in _OPENCV_CODES:
+        return _opencv_to_rgb(pixels, encoding, width, height)
     if depth == 2:
         if depth_max is None:
             raise DecodeError(
@@ -77,11 +113,28 @@ def raw_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
         return np.repeat(image, 3, axis=2)
     if encoding in ("bgr8", "8uc3"):
         return np.ascontiguousarray(image[:, :, ::-1])
-    if encoding == "bgra8":
+    if encoding in ("bgra8", "8uc4"):
         return np.ascontiguousarray(image[:, :, 2::-1])
     if encoding == "rgba8":
         return np.ascontiguousarray(image[:, :, :3])
     return image.copy()
+
+
+def _opencv_to_rgb(pixels: np.ndarray, encoding: str, width: int, height: int) -> np.ndarray:
+    """YUV 4:2:2, NV12/NV21 and Bayer rows (padding already cut) to RGB through OpenCV."""
+    import cv2
+
+    subsampled = encoding not in _SEMI_PLANAR and not encoding.startswith("bayer")
+    if (subsampled and width % 2) or (encoding in _SEMI_PLANAR and (width % 2 or height % 2)):
+        raise DecodeError(
+            f"raw image {width}x{height} {encoding}: chroma is shared by pixel pairs, so the "
+            f"{'width and height' if encoding in _SEMI_PLANAR else 'width'} must be even"
+        )
+    image = np.ascontiguousarray(pixels)
+    if subsampled:
+        image = image.reshape(height, width, 2)
+    rgb: np.ndarray = cv2.cvtColor(image, getattr(cv2, _OPENCV_CODES[encoding]))
+    return rgb
 
 
 def compressed_to_rgb(msg: Any) -> np.ndarray:
