@@ -233,7 +233,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             key = is_keyframe(bytes(as_bytes(get(msg, "data", b""))), codec)
             topic.detail = f"{codec} packets, first {'is' if key else 'is not'} a keyframe"
         elif kind.is_table:
-            builder = TableBuilder(kind)
+            builder = TableBuilder(kind, topic.msgtype)
             builder.add(msg, raw.log_time_ns)
             table, _ = builder.build(topic.topic, store.path)
             names = list(table.columns)

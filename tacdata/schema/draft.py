@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tacdata.errors import SchemaError
+from tacdata.sources.messages.types import MessageKind, message_kind
 
 if TYPE_CHECKING:
     from tacdata.inspect import FileReport, InspectReport, TopicReport
@@ -232,8 +233,11 @@ class _Drafter:
     def _is_command(self, stream: str) -> bool:
         return any(h in self.topics[stream].topic.lower() for h in self.opts.command_hints)
 
-    def _has_positions(self, stream: str) -> bool:
-        return bool(_field_columns(self.topics[stream].columns, "position"))
+    def _has_positions(self, stream: str) -> tuple[bool, bool]:
+        """Whether a table has positions, joint positions first (a pose has ``position/x`` too)."""
+        topic = self.topics[stream]
+        joints = message_kind(topic.msgtype) is MessageKind.JOINT_STATE
+        return bool(_field_columns(topic.columns, "position")), joints
 
     def _overlap(self, clock: str) -> None:
         """Say which streams' log-time ranges miss the clock's: their frames cannot be aligned."""
@@ -315,8 +319,16 @@ class _Drafter:
 
 
 def _columns_of(stream: str, columns: list[str]) -> dict[str, Any]:
-    """A feature of ``columns`` of ``stream``, each value named by its joint (``position/j1``: ``j1``)."""
-    return {"stream": stream, "columns": [{"column": c, "name": _name(c.split("/", 1)[-1])} for c in columns]}
+    """A feature of ``columns`` of ``stream``, each value named by its joint (``position/j1``: ``j1``).
+
+    Where those names repeat (a pose's ``position/x`` and ``orientation/x``) the whole column
+    names them (``position_x``).
+    """
+    names = [_name(c.split("/", 1)[-1]) for c in columns]
+    if len(set(names)) < len(names):
+        names = [_name(c) for c in columns]
+    pairs = zip(columns, names, strict=True)
+    return {"stream": stream, "columns": [{"column": c, "name": n} for c, n in pairs]}
 
 
 def _field_columns(columns: list[str], field: str) -> list[str]:

@@ -327,7 +327,7 @@ class MessageEpisode:
         for topic, info in self._store.topics().items():
             kind = message_kind(info.msgtype)
             if kind is not None and kind.is_table:
-                builders[topic] = TableBuilder(kind)
+                builders[topic] = TableBuilder(kind, info.msgtype)
             elif kind is not None and kind.is_video:
                 times[topic] = []
                 fast[topic] = stamp_reader(info.encoding, info.msgtype)

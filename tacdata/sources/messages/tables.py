@@ -3,7 +3,10 @@
 Columns: ``sensor_msgs/JointState`` -> ``position/<joint>``, ``velocity/<joint>``,
 ``effort/<joint>`` (by joint name, never by index; velocity and effort only when recorded);
 ``std_msgs/Float32/Float64/Int*/UInt*/Bool`` -> ``data``; ``std_msgs/*MultiArray`` ->
-``data[0]``, ``data[1]``, ...
+``data[0]``, ``data[1]``, ...; ``geometry_msgs`` poses, twists, wrenches, accelerations,
+vectors, points, quaternions and transforms -> their named fields (:data:`VECTOR_FIELDS`:
+``position/x`` .. ``orientation/w`` for a pose, so ``field: position`` keeps ``x``, ``y``,
+``z``), stamped or not.
 """
 
 from __future__ import annotations
@@ -16,25 +19,74 @@ import numpy as np
 from tacdata.errors import DecodeError
 from tacdata.sources.base import Table
 from tacdata.sources.messages.fields import as_floats, get
-from tacdata.sources.messages.types import MessageKind
+from tacdata.sources.messages.types import VECTOR_TYPES, MessageKind, normalize_type
 
-__all__ = ["TableBuilder", "select_field"]
+__all__ = ["VECTOR_FIELDS", "TableBuilder", "select_field"]
 
 _JOINT_FIELDS = ("position", "velocity", "effort")
+_XYZ, _XYZW = ("x", "y", "z"), ("x", "y", "z", "w")
+#: The parts of each geometry message: (column prefix, message path, axes).
+_PARTS: dict[str, tuple[tuple[str, str, tuple[str, ...]], ...]] = {
+    "Pose": (("position", "position", _XYZ), ("orientation", "orientation", _XYZW)),
+    "Twist": (("linear", "linear", _XYZ), ("angular", "angular", _XYZ)),
+    "Accel": (("linear", "linear", _XYZ), ("angular", "angular", _XYZ)),
+    "Wrench": (("force", "force", _XYZ), ("torque", "torque", _XYZ)),
+    "Vector3": (("", "", _XYZ),),
+    "Point": (("", "", _XYZ),),
+    "Quaternion": (("", "", _XYZW),),
+}
+
+
+def _vector_fields(msgtype: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """``(column, path)`` of every number of a geometry message type.
+
+    A stamped message holds the plain one under its own name (``pose``, ``twist``; ``vector``
+    for ``Vector3``); a plain vector, point or quaternion has bare ``x``, ``y``, ``z`` columns,
+    a stamped one ``point/x`` etc.
+    """
+    package, name = msgtype.split("/")
+    prefix: tuple[str, ...] = ()
+    parts: tuple[tuple[str, str, tuple[str, ...]], ...]
+    if name == "TransformStamped":
+        prefix = ("transform",)
+        parts = (("translation", "translation", _XYZ), ("rotation", "rotation", _XYZW))
+    else:
+        if package.startswith("foxglove"):  # PoseInFrame: a pose under ``pose``
+            prefix, name = ("pose",), "Pose"
+        elif name.endswith("Stamped"):
+            name = name.removesuffix("Stamped")
+            prefix = ("vector" if name == "Vector3" else name.lower(),)
+        parts = _PARTS[name]
+    fields = []
+    for column, path, axes in parts:
+        label = column or (prefix[-1] if prefix else "")
+        for axis in axes:
+            fields.append((f"{label}/{axis}" if label else axis, (*prefix, *((path,) if path else ()), axis)))
+    return tuple(fields)
+
+
+#: Columns of each geometry message type and where their numbers are in the message.
+VECTOR_FIELDS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    t: _vector_fields(t) for t in VECTOR_TYPES
+}
 
 
 class TableBuilder:
     """Collect rows of one numeric topic; every row must have the same columns.
 
     Args:
-        kind: The topic's message kind (joint state, scalar or array).
+        kind: The topic's message kind (joint state, scalar, array or vector).
+        msgtype: The message type; needed for vectors (their columns depend on it).
     """
 
-    def __init__(self, kind: MessageKind) -> None:
+    def __init__(self, kind: MessageKind, msgtype: str = "") -> None:
         if not kind.is_table:
             raise DecodeError(f"{kind.value} messages are not numeric table rows")
         self.kind = kind
-        self._columns: list[str] | None = None
+        self._vector = VECTOR_FIELDS.get(normalize_type(msgtype)) if kind is MessageKind.VECTOR else None
+        if kind is MessageKind.VECTOR and self._vector is None:
+            raise DecodeError(f"{msgtype!r} is not a geometry message tacdata reads")
+        self._columns: list[str] | None = [c for c, _ in self._vector] if self._vector else None
         self._joints: list[str] | None = None
         self._fields: list[str] = []
         self._rows: list[np.ndarray] = []
@@ -51,6 +103,8 @@ class TableBuilder:
         elif self.kind is MessageKind.SCALAR:
             row = np.array([float(get(msg, "data", 0.0))])
             self._columns = self._columns or ["data"]
+        elif self._vector is not None:
+            row = np.array([_number(msg, path) for _, path in self._vector], dtype=np.float64)
         else:
             row = as_floats(get(msg, "data"))
             if self._columns is None:
@@ -115,6 +169,18 @@ class TableBuilder:
             time_ns=times,
         )
         return table, backwards
+
+
+def _number(msg: Any, path: tuple[str, ...]) -> float:
+    value = msg
+    for name in path:
+        value = get(value, name)
+        if value is None:
+            raise DecodeError(f"message has no field {'.'.join(path)}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise DecodeError(f"field {'.'.join(path)} is not a number: {value!r}") from None
 
 
 def select_field(table: Table, field: str) -> Table:

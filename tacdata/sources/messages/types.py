@@ -11,13 +11,17 @@ import enum
 
 from tacdata.sources.base import StreamKind
 
-__all__ = ["SUPPORTED", "MessageKind", "message_kind", "normalize_type", "stream_kind", "supported_types"]
+__all__ = [
+    "SUPPORTED",
+    "VECTOR_TYPES",
+    "MessageKind", "message_kind", "normalize_type", "stream_kind", "supported_types"]
 
 #: The supported types in one line, for error messages.
 SUPPORTED = (
     "sensor_msgs/Image, sensor_msgs/CompressedImage, sensor_msgs/JointState, foxglove "
     "CompressedVideo/RawImage/CompressedImage, std_msgs Float32/Float64/Int*/UInt*/Bool, "
-    "std_msgs *MultiArray, std_msgs/String"
+    "std_msgs *MultiArray, std_msgs/String, geometry_msgs Pose/Twist/Wrench/Accel/Vector3/Point/"
+    "Quaternion (plain or Stamped) and TransformStamped, foxglove PoseInFrame"
 )
 
 
@@ -30,6 +34,7 @@ class MessageKind(enum.Enum):
     JOINT_STATE = "joint_state"
     SCALAR = "scalar"
     ARRAY = "array"
+    VECTOR = "vector"  # fixed named numeric fields: poses, twists, wrenches (tables.VECTOR_FIELDS)
     TEXT = "text"
 
     @property
@@ -40,9 +45,20 @@ class MessageKind(enum.Enum):
     @property
     def is_table(self) -> bool:
         """Whether messages of this kind are rows of a numeric table."""
-        return self in (MessageKind.JOINT_STATE, MessageKind.SCALAR, MessageKind.ARRAY)
+        return self in (MessageKind.JOINT_STATE, MessageKind.SCALAR, MessageKind.ARRAY, MessageKind.VECTOR)
 
 
+#: geometry_msgs types read as fixed numeric columns; the columns are in tables.VECTOR_FIELDS.
+VECTOR_TYPES = (
+    *(
+        f"geometry_msgs/{name}{stamped}"
+        for name in ("Pose", "Twist", "Wrench", "Accel", "Vector3", "Point", "Quaternion")
+        for stamped in ("", "Stamped")
+    ),
+    "geometry_msgs/TransformStamped",
+    "foxglove/PoseInFrame",
+    "foxglove_msgs/PoseInFrame",
+)
 _SCALARS = ("Float32", "Float64", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
 _KINDS: dict[str, MessageKind] = {
     "sensor_msgs/Image": MessageKind.IMAGE,
@@ -58,6 +74,7 @@ _KINDS: dict[str, MessageKind] = {
     "std_msgs/String": MessageKind.TEXT,
     **{f"std_msgs/{s}": MessageKind.SCALAR for s in _SCALARS},
     **{f"std_msgs/{s}MultiArray": MessageKind.ARRAY for s in _SCALARS},
+    **dict.fromkeys(VECTOR_TYPES, MessageKind.VECTOR),
 }
 
 
