@@ -214,7 +214,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
         stamp = stamp_ns(msg)
         if stamp:
             topic.stamp_offset_s = (stamp - raw.log_time_ns) / 1e9
-        if kind.is_video or kind is MessageKind.JOINT_STATE:
+        if kind.is_video or kind in (MessageKind.JOINT_STATE, MessageKind.VECTOR):
             topic.stamp = (
                 f"header ({(stamp - raw.log_time_ns) / 1e6:+.1f} ms from log time)"
                 if stamp
@@ -225,7 +225,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             topic.size, topic.pixel_format = (w, h), str(get(msg, "encoding", ""))
             topic.detail = f"{w}x{h} {topic.pixel_format}"
         elif kind is MessageKind.COMPRESSED_IMAGE:
-            h, w = compressed_to_rgb(msg).shape[:2]
+            h, w = compressed_to_rgb(msg, depth_max=65535).shape[:2]  # only the size is reported
             topic.size, topic.pixel_format = (w, h), str(get(msg, "format", ""))
             topic.detail = f"{w}x{h} {topic.pixel_format}"
         elif kind is MessageKind.COMPRESSED_VIDEO:

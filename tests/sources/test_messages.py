@@ -171,6 +171,23 @@ def test_camera_format_errors_name_the_fix() -> None:
     assert np.array_equal(raw_to_rgb(_raw("8UC4", bgra)), bgra[:, :, 2::-1])
 
 
+def test_compressed_grey_rgba_and_16_bit_png() -> None:
+    rng = np.random.default_rng(2)
+    grey = rng.integers(0, 256, (5, 7), dtype=np.uint8)
+    png = cv2.imencode(".png", grey)[1].tobytes()
+    want_grey = np.repeat(grey[:, :, None], 3, 2)
+    assert np.array_equal(compressed_to_rgb({"format": "png", "data": png}), want_grey)
+    rgba = rng.integers(0, 256, (5, 7, 4), dtype=np.uint8)
+    png = cv2.imencode(".png", cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGRA))[1].tobytes()
+    assert np.array_equal(compressed_to_rgb({"format": "png", "data": png}), rgba[:, :, :3])
+    depth = rng.integers(0, 65536, (5, 7), dtype=np.uint16)
+    msg = {"format": "16UC1; png compressed", "data": cv2.imencode(".png", depth)[1].tobytes()}
+    want = (np.minimum(depth, 4000).astype(np.int64) * 255 // 4000).astype(np.uint8)
+    assert np.array_equal(compressed_to_rgb(msg, depth_max=4000)[:, :, 0], want)  # as raw mono16
+    with pytest.raises(DecodeError, match=r"16-bit image \(16uc1; png compressed, 16-bit\) needs a fixed"):
+        compressed_to_rgb(msg)
+
+
 def test_compressed_images() -> None:
     rgb = np.zeros((8, 8, 3), np.uint8)
     rgb[:, :, 0] = 200

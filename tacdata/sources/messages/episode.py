@@ -425,7 +425,7 @@ class MessageEpisode:
         def convert(msg: Any) -> np.ndarray:
             if kind is MessageKind.IMAGE:
                 return raw_to_rgb(msg, depth_max=depth_max)
-            return compressed_to_rgb(msg)
+            return compressed_to_rgb(msg, depth_max=depth_max)
 
         prev: int | None = None
         for index, (_, msg, t) in enumerate(self._decoded(name)):

@@ -99,15 +99,9 @@ def raw_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
     if encoding in _OPENCV_CODES:
         return _opencv_to_rgb(pixels, encoding, width, height)
     if depth == 2:
-        if depth_max is None:
-            raise DecodeError(
-                f"16-bit image ({encoding}) needs a fixed scale to 8 bits: set `depth_max` on its "
-                "stream in the rig schema (the raw value shown white, e.g. 4000 for 4 m of depth in mm)"
-            )
         big = bool(get(msg, "is_bigendian", False))
         values = np.ascontiguousarray(pixels).view(">u2" if big else "<u2").reshape(height, width)
-        gray = (np.minimum(values, depth_max).astype(np.uint32) * 255 // depth_max).astype(np.uint8)
-        return np.repeat(gray[:, :, None], 3, axis=2)
+        return _depth_to_rgb(values, depth_max, encoding)
     image = pixels.reshape(height, width, channels)
     if channels == 1:
         return np.repeat(image, 3, axis=2)
@@ -137,11 +131,26 @@ def _opencv_to_rgb(pixels: np.ndarray, encoding: str, width: int, height: int) -
     return rgb
 
 
-def compressed_to_rgb(msg: Any) -> np.ndarray:
+def _depth_to_rgb(values: np.ndarray, depth_max: int | None, what: str) -> np.ndarray:
+    """16-bit values to grey RGB by the declared fixed scale (never per frame)."""
+    if depth_max is None:
+        raise DecodeError(
+            f"16-bit image ({what}) needs a fixed scale to 8 bits: set `depth_max` on its "
+            "stream in the rig schema (the raw value shown white, e.g. 4000 for 4 m of depth in mm)"
+        )
+    gray = (np.minimum(values, depth_max).astype(np.uint32) * 255 // depth_max).astype(np.uint8)
+    return np.repeat(gray[:, :, None], 3, axis=2)
+
+
+def compressed_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
     """Decode a JPEG or PNG image message to RGB.
 
+    A 16-bit PNG (depth published through ``image_transport``'s png plugin) is scaled by
+    ``depth_max`` exactly as a raw ``mono16`` image is; grey and RGBA images become RGB.
+
     Raises:
-        DecodeError: The payload is not a decodable JPEG/PNG (or is 16-bit depth data).
+        DecodeError: The payload is not a decodable JPEG/PNG, is ``compressedDepth`` data, or
+            is 16-bit without ``depth_max``.
     """
     import cv2
 
@@ -151,9 +160,22 @@ def compressed_to_rgb(msg: Any) -> np.ndarray:
         raise DecodeError(f"compressed depth images ({fmt!r}) are not supported; record them as mono16")
     if data.size == 0:
         raise DecodeError(f"compressed image ({fmt or 'no format'}) has no data")
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise DecodeError(
             f"compressed image ({fmt or 'no format'}, {data.size} bytes) is not a decodable JPEG or PNG"
         )
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    if image.dtype == np.uint16:
+        if image.ndim == 3:  # 16-bit colour: its own scale, the top byte
+            image = np.right_shift(image, 8).astype(np.uint8)
+        else:
+            return _depth_to_rgb(image, depth_max, f"{fmt or 'png'}, 16-bit")
+    if image.dtype != np.uint8:
+        raise DecodeError(
+            f"compressed image ({fmt or 'no format'}) has {image.dtype} pixels; expected 8 or 16 bits"
+        )
+    if image.ndim == 2:
+        return np.repeat(image[:, :, None], 3, axis=2)
+    code = cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB
+    rgb: np.ndarray = cv2.cvtColor(image, code)
+    return rgb
