@@ -96,6 +96,9 @@ def _main(
 
         typer.echo(__version__)
         raise typer.Exit(0)
+    from tacdata.video.ffmpeg_log import ffmpeg_quiet
+
+    ffmpeg_quiet()  # FFmpeg's own lines would print beside tacdata's one-line errors
 
 
 def _register_optional() -> None:

@@ -20,6 +20,7 @@ from tacdata.phases.options import ControlRate, PhaseOptions
 from tacdata.phases.segment import Movement, Phase, segment
 from tacdata.schema import GripperSpec
 from tacdata.sources.base import EpisodeReader, Frame, Table
+from tacdata.video.ffmpeg_log import ffmpeg_quiet
 
 __all__ = ["EpisodeAnalysis", "analyse_episode", "measured_rate_hz", "read_width_mm"]
 
@@ -221,6 +222,7 @@ def analyse_episode(
         SourceError: A stream is missing or unreadable, or the control rate is unknown.
     """
     keep_freed_memory()  # per-frame buffers reused, not re-faulted from the kernel
+    ffmpeg_quiet()  # a worker process: FFmpeg's lines off, never through PyAV's callback
     episode = reader.episode_id
     if fps is None or task is None:
         meta = reader.metadata()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterator
+from pathlib import Path
 
 import av
 import av.logging
@@ -76,3 +77,47 @@ def test_packet_decoder_threads_do_not_log_through_python(
         list(decoder.decode(BAD_HEVC))
         list(decoder.flush())
     assert not python_log_callback
+
+
+_OPEN_CUT_MP4 = """
+import sys
+import av
+from tacdata.video.ffmpeg_log import ffmpeg_quiet
+ffmpeg_quiet()
+try:
+    av.open(sys.argv[1])
+except av.error.FFmpegError as exc:
+    print("refused:", exc.strerror)
+"""
+
+
+@pytest.mark.parametrize(("level", "shown"), [(None, False), ("error", True)])
+def test_ffmpeg_lines_are_off_unless_asked_for(level: str | None, shown: bool, tmp_path: Path) -> None:
+    """tacdata's one-line errors carry FFmpeg's reason; FFmpeg's own line is not printed beside."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from tacdata.video.ffmpeg_log import LOGLEVEL_VARIABLE
+    from tests.conftest import REPO
+
+    path = tmp_path / "cut.mp4"
+    with av.open(str(path), "w") as out:
+        stream = out.add_stream("libx264", rate=10)
+        stream.width, stream.height, stream.pix_fmt = 32, 32, "yuv420p"
+        for _ in range(5):
+            frame = av.VideoFrame.from_ndarray(np.zeros((32, 32, 3), np.uint8), format="rgb24")
+            out.mux(stream.encode(frame))
+        out.mux(stream.encode(None))
+    data = path.read_bytes()
+    path.write_bytes(data[: data.find(b"moov") - 4])  # the index (moov, written last) is gone
+    env = {k: v for k, v in os.environ.items() if k != LOGLEVEL_VARIABLE}
+    if level is not None:
+        env[LOGLEVEL_VARIABLE] = level
+    run = subprocess.run(
+        [sys.executable, "-c", _OPEN_CUT_MP4, str(path)], cwd=REPO, env=env, capture_output=True, text=True
+    )
+    assert "refused: Invalid data found" in run.stdout, run.stdout + run.stderr
+    assert ("moov atom not found" in run.stderr) is shown, run.stderr
