@@ -38,7 +38,7 @@ from tacdata.lock import dataset_lock
 from tacdata.outpath import output_file, resolve_output
 from tacdata.schema import AlignmentSpec, RigSchema
 from tacdata.sources.base import EpisodeReader
-from tacdata.sources.discovery import discover
+from tacdata.sources.discovery import discover, no_episodes_error
 
 __all__ = ["IngestResult", "ProgressEvent", "ingest"]
 
@@ -247,7 +247,7 @@ def _discover(
         if found.failed and not opts.keep_going:
             raise found.failed[0]
         if not found.readers and not found.failed:
-            raise SourceError(f"no episodes found under {src}", file=src)
+            raise no_episodes_error(Path(src), found, schema)
         readers += found.readers
         skipped += [f"skipped {item}" for item in found.skipped]
         failed += found.failed

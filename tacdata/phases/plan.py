@@ -12,7 +12,7 @@ from tacdata.phases.dataset import is_dataset, plan_dataset
 from tacdata.phases.jobs import DatasetRigOptions, EpisodeFailure, EpisodeJob, PhaseRig, Plan
 from tacdata.schema import RigSchema, TaskSpec, default_schema, load_schema
 from tacdata.sources.base import EpisodeReader
-from tacdata.sources.discovery import discover
+from tacdata.sources.discovery import discover, no_episodes_error
 from tacdata.sources.presence import require_streams
 
 __all__ = [
@@ -132,7 +132,7 @@ def _raw_readers(path: Path, schema: RigSchema, plan: Plan) -> list[EpisodeReade
         plan.failures.append(EpisodeFailure.of(str(path), error.episode, error))
     plan.warnings += [f"skipped {item}" for item in found.skipped]
     if not found.readers and not found.failed:
-        raise SourceError(f"no episodes found under {path}", file=path)
+        raise no_episodes_error(path, found, schema)
     return sorted(found.readers, key=lambda r: r.episode_id)
 
 

@@ -36,7 +36,7 @@ from tacdata.sources.registry import open_episodes
 if TYPE_CHECKING:
     from tacdata.schema.model import RigSchema
 
-__all__ = ["Discovery", "discover"]
+__all__ = ["Discovery", "discover", "no_episodes_error"]
 
 #: Files that look like recordings of another layout (listed as skipped in a folder session).
 _RECORDING_SUFFIXES = (".mcap", ".bag", ".db3")
@@ -78,6 +78,26 @@ def discover(path: Path, schema: RigSchema) -> Discovery:
     if schema.source.layout.value != "folder":
         _recover_truncated(found.readers, schema)
     return found
+
+
+def no_episodes_error(path: Path, found: Discovery, schema: RigSchema) -> SourceError:
+    """The error for a source with nothing to read, naming the recordings a folder layout skipped.
+
+    Under the default ``folder`` layout a folder of MCAP files or ROS bags holds no episode
+    folders; the fix is a schema of the recordings' layout, which ``schema draft`` writes.
+    """
+    recordings = [s.split(":", 1)[0] for s in found.skipped if ": not part of an episode folder" in s]
+    if recordings and schema.source.layout.value == "folder":
+        more = f" and {len(recordings) - 3} more" if len(recordings) > 3 else ""
+        return SourceError(
+            f"no episode folders, but recordings ({', '.join(recordings[:3])}{more}) that the schema's "
+            "source.layout folder does not read; pass --schema with layout mcap or rosbag (`tacdata "
+            f"schema draft {path}` writes one; schemas/ has examples)",
+            file=path,
+        )
+    return SourceError(
+        "no episodes found: no episode folders, MCAP files or ROS bags tacdata reads", file=path
+    )
 
 
 _NOT_UTF8 = "{what} is not valid UTF-8 (odd bytes shown as \\x..); rename it with UTF-8 characters"

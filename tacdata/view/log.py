@@ -152,7 +152,7 @@ def _episode_loggers(source: Path, wanted: list[int], options: _Options) -> Iter
             yield ds.episode_id(index), _bind_dataset(ds, index, options)
         return
     from tacdata.schema import default_schema
-    from tacdata.sources.discovery import discover
+    from tacdata.sources.discovery import discover, no_episodes_error
 
     # Discovered as ingest discovers them, with the schema's reader options (time sources,
     # episode marker): every stream is placed exactly as ingest places it.
@@ -164,11 +164,7 @@ def _episode_loggers(source: Path, wanted: list[int], options: _Options) -> Iter
         options.on_unreadable(exc)
     readers = found.readers
     if not readers:
-        raise SourceError(
-            "no episodes found: not a LeRobot dataset (no meta/info.json) and no raw recording "
-            "tacdata reads (episode folders, MCAP, ROS bags)",
-            file=source,
-        )
+        raise no_episodes_error(source, found, schema)
     for index in wanted:
         if not 0 <= index < len(readers):
             raise SourceError(

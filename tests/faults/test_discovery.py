@@ -128,5 +128,32 @@ def test_names_that_are_not_utf8_are_refused_alone(tiny_raw: Path, tmp_path: Pat
     whole = runner.invoke(app, ["ingest", str(latin1), "--out", str(tmp_path / "out")])
     assert whole.exit_code == 2, whole.output
     (line,) = whole.output.strip().splitlines()
-    assert line.endswith("caf\\xe9: source path is not valid UTF-8 (odd bytes shown as \\x..); "
-                         "rename it with UTF-8 characters")
+    assert line.endswith(
+        "caf\\xe9: source path is not valid UTF-8 (odd bytes shown as \\x..); rename it with UTF-8 characters"
+    )
+
+
+def test_a_folder_of_recordings_under_the_folder_layout_names_the_fix(
+    tiny_recordings: dict[str, Path], tmp_path: Path
+) -> None:
+    """The default schema reads episode folders; a folder of MCAP files says which schema to pass."""
+    import pytest
+    from typer.testing import CliRunner
+
+    from tacdata.cli.main import app
+    from tacdata.errors import SourceError
+
+    with pytest.raises(SourceError, match=r"no episode folders, but recordings \(.*\.mcap.*\) that the sch"):
+        ingest([tiny_recordings["mcap"]], schema=default_schema(), out=tmp_path / "out")
+    for argv in (
+        ["phases", str(tiny_recordings["mcap"]), "--out", str(tmp_path / "q2")],
+        ["view", str(tiny_recordings["mcap"]), "--save", str(tmp_path / "v.rrd")],
+    ):
+        result = CliRunner().invoke(app, argv)
+        assert result.exit_code == 2, result.output
+        lines = [line for line in result.output.splitlines() if line.strip()]
+        assert len(lines) == 1 and "pass --schema with layout mcap or rosbag" in lines[0], result.output
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SourceError, match=r"no episodes found: no episode folders, MCAP files or ROS bags"):
+        ingest([empty], schema=default_schema(), out=tmp_path / "out2")
