@@ -202,7 +202,9 @@ def _by_time(
         raise AlignmentError(
             f"no frame lies within {tol / 1e6:.1f} ms of any control tick (frames span "
             f"{(frames[0] - ticks[0]) / 1e9:.3f}..{(frames[-1] - ticks[0]) / 1e9:.3f} s of the clock); "
-            "the stream's clock is offset or in another unit",
+            "the stream's clock is offset or in another unit (a driver stamping headers with its own "
+            "clock: `tacdata inspect` shows each topic's header-minus-log offset, and the source option "
+            "`time_sources: {TOPIC: log}` aligns that topic by log time)",
             episode=episode,
             stream=stream,
             time_s=0.0,
