@@ -179,7 +179,8 @@ class _Drafter:
                         f"{topic.topic}: header stamps are {topic.stamp_offset_s:+.3f} s from log times, "
                         "so it is timed by log time"
                     )
-            if (topic.pixel_format or "").lower() in _DEPTH_FORMATS:
+            # raw mono16, or image_transport's png of it ("16UC1; png compressed")
+            if (topic.pixel_format or "").lower().split(";")[0].strip() in _DEPTH_FORMATS:
                 spec["depth_max"] = self.opts.depth_max
                 self.notes.append(
                     f"{topic.topic}: 16-bit depth; depth_max {self.opts.depth_max} raw units (4 m in mm) "

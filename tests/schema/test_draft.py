@@ -119,3 +119,47 @@ def test_draft_of_a_file_that_is_no_recording_says_why(tmp_path: Path) -> None:
         "tactile or numeric topic with 2+ messages to draft a schema from (`tacdata inspect` lists what is "
         "there and what tacdata reads)"
     )
+
+
+def test_draft_gives_png_compressed_depth_a_depth_max(tmp_path: Path) -> None:
+    """image_transport's png plugin publishes 16-bit depth as ``16UC1; png compressed``."""
+    import base64
+    import json
+
+    import cv2
+    import numpy as np
+    from mcap.writer import Writer
+
+    depth = (np.arange(12 * 16, dtype=np.uint16).reshape(12, 16) * 50).astype(np.uint16)
+    png = base64.b64encode(cv2.imencode(".png", depth)[1].tobytes()).decode()
+    path = tmp_path / "depth.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start()
+        image = w.register_channel(
+            "/camera/depth/compressed",
+            "json",
+            w.register_schema("sensor_msgs/msg/CompressedImage", "jsonschema", b"{}"),
+        )
+        joints = w.register_channel(
+            "/joint_states", "json", w.register_schema("sensor_msgs/msg/JointState", "jsonschema", b"{}")
+        )
+        for i in range(30):
+            t = 1_700_000_000_000_000_000 + i * 33_000_000
+            stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+            msg = {"header": {"stamp": stamp}, "format": "16UC1; png compressed", "data": png}
+            w.add_message(image, log_time=t, publish_time=t, data=json.dumps(msg).encode())
+            js = {
+                "header": {"stamp": stamp},
+                "name": ["j1"],
+                "position": [0.1 * i],
+                "velocity": [],
+                "effort": [],
+            }
+            w.add_message(joints, log_time=t, publish_time=t, data=json.dumps(js).encode())
+        w.finish()
+    schema = _draft(path, tmp_path / "depth.yaml")
+    streams = schema["streams"]
+    assert isinstance(streams, dict)
+    (spec,) = [s for s in streams.values() if s.get("key") == "/camera/depth/compressed"]
+    assert spec["depth_max"] == 4000
