@@ -35,13 +35,13 @@ def python_log_callback() -> Iterator[list[logging.LogRecord]]:
     handler = Keep(level=logging.DEBUG)
     logger = logging.getLogger("libav")
     logger.addHandler(handler)
-    skip = av.logging.get_skip_repeated()
+    skip, level = av.logging.get_skip_repeated(), av.logging.get_level()
     av.logging.set_skip_repeated(False)  # each test logs the same line
     av.logging.set_level(av.logging.ERROR)
     try:
         yield records
     finally:
-        av.logging.set_level(None)
+        av.logging.set_level(level)  # as the process had it (LeRobot's import sets ERROR)
         av.logging.set_skip_repeated(skip)
         logger.removeHandler(handler)
 
