@@ -160,7 +160,9 @@ def compressed_to_rgb(msg: Any, *, depth_max: int | None = None) -> np.ndarray:
         raise DecodeError(f"compressed depth images ({fmt!r}) are not supported; record them as mono16")
     if data.size == 0:
         raise DecodeError(f"compressed image ({fmt or 'no format'}) has no data")
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    # PNG as stored (16-bit depth, grey, alpha); JPEG as before, with its EXIF orientation applied
+    png = data[:8].tobytes() == b"\x89PNG\r\n\x1a\n"
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED if png else cv2.IMREAD_COLOR)
     if image is None:
         raise DecodeError(
             f"compressed image ({fmt or 'no format'}, {data.size} bytes) is not a decodable JPEG or PNG"
