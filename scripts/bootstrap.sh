@@ -13,9 +13,10 @@ UV="$(command -v uv || echo "$PYTHON -m uv")"
 if [ ! -x "$VENV/bin/python" ]; then
     $UV venv --quiet --python "$PYTHON" "$VENV"
 fi
-# No --compile-bytecode: compiling all ~20,000 files of the lock takes a minute and a half on
-# 2 cores; Python compiles (and caches) only the modules a run imports.
-$UV pip install --quiet --python "$VENV/bin/python" -r requirements.lock
+# --compile-bytecode: where PYTHONDONTWRITEBYTECODE is set (CI machines set it) Python never
+# caches what it compiles, so without it every process (each CLI subprocess, each worker)
+# compiled torch and LeRobot again: the suite took 3 minutes longer.
+$UV pip install --quiet --compile-bytecode --python "$VENV/bin/python" -r requirements.lock
 $UV pip install --quiet --python "$VENV/bin/python" --no-deps -e .
 touch "$VENV/bin/tacdata"
 # LeRobot's default decoder (torchcodec) on the FFmpeg 7 of PyAV's wheel: symlinks under their
