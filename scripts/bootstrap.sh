@@ -18,6 +18,8 @@ fi
 # compiled torch and LeRobot again: the suite took 3 minutes longer.
 $UV pip install --quiet --compile-bytecode --python "$VENV/bin/python" -r requirements.lock
 $UV pip install --quiet --python "$VENV/bin/python" --no-deps -e .
+# tacdata's own bytecode too, for the same reason (an editable install is not compiled by uv)
+"$VENV/bin/python" -m compileall -q tacdata >/dev/null
 touch "$VENV/bin/tacdata"
 # LeRobot's default decoder (torchcodec) on the FFmpeg 7 of PyAV's wheel: symlinks under their
 # plain sonames, put on LD_LIBRARY_PATH by the venv's bin/activate (docs/dataset.md). Not fatal:
