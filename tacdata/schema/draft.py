@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tacdata.errors import SchemaError
-from tacdata.sources.messages.types import MessageKind, message_kind
+from tacdata.sources.messages.types import MessageKind, message_kind, normalize_type
 
 if TYPE_CHECKING:
     from tacdata.inspect import FileReport, InspectReport, TopicReport
@@ -232,7 +232,9 @@ class _Drafter:
         return {"stream": best}, fps
 
     def _is_command(self, stream: str) -> bool:
-        return any(h in self.topics[stream].topic.lower() for h in self.opts.command_hints)
+        topic = self.topics[stream]
+        trajectory = normalize_type(topic.msgtype) == "trajectory_msgs/JointTrajectory"  # a command by type
+        return trajectory or any(h in topic.topic.lower() for h in self.opts.command_hints)
 
     def _has_positions(self, stream: str) -> tuple[bool, bool]:
         """Whether a table has positions, joint positions first (a pose has ``position/x`` too)."""

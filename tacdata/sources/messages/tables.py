@@ -1,7 +1,9 @@
 """Numeric messages to table rows, then to a :class:`~tacdata.sources.base.Table`.
 
 Columns: ``sensor_msgs/JointState`` -> ``position/<joint>``, ``velocity/<joint>``,
-``effort/<joint>`` (by joint name, never by index; velocity and effort only when recorded);
+``effort/<joint>`` (by joint name, never by index; velocity and effort only when recorded),
+and ``trajectory_msgs/JointTrajectory`` (a joint command) the same from its first point (the
+next target); ``sensor_msgs/Joy`` (a teleop device) -> ``axes[i]``, ``buttons[i]``;
 ``std_msgs/Float32/Float64/Int*/UInt*/Bool`` -> ``data``; ``std_msgs/*MultiArray`` ->
 ``data[0]``, ``data[1]``, ...; ``geometry_msgs`` poses, twists, wrenches, accelerations,
 vectors, points, quaternions and transforms -> their named fields (:data:`VECTOR_FIELDS`:
@@ -83,6 +85,9 @@ class TableBuilder:
         if not kind.is_table:
             raise DecodeError(f"{kind.value} messages are not numeric table rows")
         self.kind = kind
+        name = normalize_type(msgtype)
+        self._trajectory = name == "trajectory_msgs/JointTrajectory"
+        self._joy = name == "sensor_msgs/Joy"
         self._vector = VECTOR_FIELDS.get(normalize_type(msgtype)) if kind is MessageKind.VECTOR else None
         if kind is MessageKind.VECTOR and self._vector is None:
             raise DecodeError(f"{msgtype!r} is not a geometry message tacdata reads")
@@ -99,16 +104,16 @@ class TableBuilder:
             DecodeError: The message's shape differs from the first one (joint names, array length).
         """
         if self.kind is MessageKind.JOINT_STATE:
-            row = self._joint_row(msg)
+            row = self._joint_row(_first_point(msg) if self._trajectory else msg)
         elif self.kind is MessageKind.SCALAR:
             row = np.array([float(get(msg, "data", 0.0))])
             self._columns = self._columns or ["data"]
         elif self._vector is not None:
             row = np.array([_number(msg, path) for _, path in self._vector], dtype=np.float64)
         else:
-            row = as_floats(get(msg, "data"))
+            row, columns = _joy_row(msg) if self._joy else _array_row(msg)
             if self._columns is None:
-                self._columns = [f"data[{i}]" for i in range(len(row))]
+                self._columns = columns
             elif len(row) != len(self._columns):
                 raise DecodeError(
                     f"array length changes from {len(self._columns)} to {len(row)} "
@@ -169,6 +174,31 @@ class TableBuilder:
             time_ns=times,
         )
         return table, backwards
+
+
+def _array_row(msg: Any) -> tuple[np.ndarray, list[str]]:
+    row = as_floats(get(msg, "data"))
+    return row, [f"data[{i}]" for i in range(len(row))]
+
+
+def _joy_row(msg: Any) -> tuple[np.ndarray, list[str]]:
+    axes, buttons = as_floats(get(msg, "axes")), as_floats(get(msg, "buttons"))
+    columns = [f"axes[{i}]" for i in range(len(axes))] + [f"buttons[{i}]" for i in range(len(buttons))]
+    return np.concatenate([axes, buttons]), columns
+
+
+def _first_point(msg: Any) -> dict[str, Any]:
+    """A joint trajectory as a joint state: its joint names and its first point's values."""
+    points = get(msg, "points") or []
+    if not len(points):
+        raise DecodeError("joint trajectory has no points")
+    point = points[0]
+    return {
+        "name": get(msg, "joint_names") or [],
+        "position": get(point, "positions"),
+        "velocity": get(point, "velocities"),
+        "effort": get(point, "effort"),
+    }
 
 
 def _number(msg: Any, path: tuple[str, ...]) -> float:

@@ -20,7 +20,8 @@ __all__ = [
 SUPPORTED = (
     "sensor_msgs/Image, sensor_msgs/CompressedImage, sensor_msgs/JointState, foxglove "
     "CompressedVideo/RawImage/CompressedImage, std_msgs Float32/Float64/Int*/UInt*/Bool, "
-    "std_msgs *MultiArray, std_msgs/String, geometry_msgs Pose/Twist/Wrench/Accel/Vector3/Point/"
+    "std_msgs *MultiArray, std_msgs/String, trajectory_msgs/JointTrajectory, sensor_msgs/Joy, "
+    "geometry_msgs Pose/Twist/Wrench/Accel/Vector3/Point/"
     "Quaternion (plain or Stamped) and TransformStamped, foxglove PoseInFrame"
 )
 
@@ -70,6 +71,8 @@ _KINDS: dict[str, MessageKind] = {
     "foxglove/CompressedVideo": MessageKind.COMPRESSED_VIDEO,
     "foxglove_msgs/CompressedVideo": MessageKind.COMPRESSED_VIDEO,
     "sensor_msgs/JointState": MessageKind.JOINT_STATE,
+    "trajectory_msgs/JointTrajectory": MessageKind.JOINT_STATE,  # its first point, by joint name
+    "sensor_msgs/Joy": MessageKind.ARRAY,  # axes[i], buttons[i]
     "std_msgs/Bool": MessageKind.SCALAR,
     "std_msgs/String": MessageKind.TEXT,
     **{f"std_msgs/{s}": MessageKind.SCALAR for s in _SCALARS},
