@@ -1,7 +1,8 @@
 # A real `ros2 bag record` MCAP (rerun's test asset rosbag2_2025_09_10-13_03_56_0.mcap): synthetic
 # publishers of sensor_msgs/Image (rgb8 640x480), CompressedImage (JPEG) and JointState (~10 Hz).
 # Written from `tacdata inspect`: the image header stamps are ~1.2 s older than their log times
-# (the publisher reuses a stamp), so the images are timed by log time; joint states by header.
+# (the publisher reuses a stamp), so the images and every topic not listed (/joy) are timed by
+# log time; joint states by header.
 # One Image and one CompressedImage in the whole recording: they are held over every tick.
 name: rerun_rosbag2
 description: rerun's rosbag2 test recording (synthetic publishers), one episode.
@@ -10,6 +11,8 @@ fps: 10
 
 source:
   layout: mcap
+  options:
+    time_source: log        # the synthetic publishers reuse a stamp (/joy too); joint states: header
 
 task:
   fixed: rerun rosbag2 test recording
