@@ -14,7 +14,7 @@ from tacdata.cli.main import app
 from tacdata.errors import DecodeError, SourceError
 from tacdata.sources import open_episodes
 from tacdata.sources.messages import MessageEpisode
-from tests.sources.test_geometry import T0, _ros2_mcap, _stamped
+from tests.sources.test_geometry import T0, _ros2_mcap, _stamped, joint_states
 
 
 def _types() -> Any:
@@ -88,20 +88,8 @@ def test_joy_axes_and_buttons(tmp_path: Path) -> None:
 
 
 def test_schema_draft_takes_a_trajectory_topic_as_the_action(tmp_path: Path) -> None:
-    types = _types()
-    joints, commands = [], []
-    for i in range(40):
-        header, _ = _stamped(i)
-        joints.append(
-            types["sensor_msgs/msg/JointState"](
-                header=header,
-                name=["j1", "j2"],
-                position=np.array([0.01 * i, 0.5]),
-                velocity=np.zeros(0),
-                effort=np.zeros(0),
-            )
-        )
-        commands.append(_trajectory(i, ["j1", "j2"], [0.01 * i + 0.01, 0.5]))
+    joints = joint_states(40)
+    commands = [_trajectory(i, ["j1", "j2"], [0.01 * i + 0.01, 0.5]) for i in range(40)]
     path = _ros2_mcap(
         tmp_path / "arm.mcap",
         {

@@ -64,6 +64,23 @@ def _stamped(i: int) -> tuple[Any, dict[str, Any]]:
     }
 
 
+def joint_states(n: int) -> list[Any]:
+    """``n`` JointState messages of joints ``j1``, ``j2`` on :func:`_stamped`'s headers."""
+    from rosbags.typesys import Stores, get_typestore
+
+    joint_state = get_typestore(Stores.ROS2_HUMBLE).types["sensor_msgs/msg/JointState"]
+    return [
+        joint_state(
+            header=_stamped(i)[0],
+            name=["j1", "j2"],
+            position=np.array([0.01 * i, 0.5]),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        for i in range(n)
+    ]
+
+
 def test_every_geometry_type_has_a_kind_and_columns() -> None:
     for msgtype, fields in VECTOR_FIELDS.items():
         assert message_kind(msgtype) is MessageKind.VECTOR
@@ -138,18 +155,9 @@ def test_schema_draft_keeps_joint_states_as_the_state_and_names_pose_columns(tmp
     from rosbags.typesys import Stores, get_typestore
 
     types = get_typestore(Stores.ROS2_HUMBLE).types
-    joints, poses = [], []
+    joints, poses = joint_states(40), []
     for i in range(40):
         header, parts = _stamped(i)
-        joints.append(
-            types["sensor_msgs/msg/JointState"](
-                header=header,
-                name=["j1", "j2"],
-                position=np.array([0.01 * i, 0.5]),
-                velocity=np.zeros(0),
-                effort=np.zeros(0),
-            )
-        )
         poses.append(types["geometry_msgs/msg/PoseStamped"](header=header, pose=parts["pose"]))
     path = _ros2_mcap(
         tmp_path / "rig.mcap",
