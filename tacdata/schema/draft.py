@@ -237,7 +237,8 @@ class _Drafter:
         return trajectory or any(h in topic.topic.lower() for h in self.opts.command_hints)
 
     def _has_positions(self, stream: str) -> tuple[bool, bool]:
-        """Whether a table has positions, joint positions first (a pose has ``position/x`` too)."""
+        """Whether a table has positions, then whether they are joints: between tables with
+        positions, a joint state wins over a pose (which has ``position/x`` too)."""
         topic = self.topics[stream]
         joints = message_kind(topic.msgtype) is MessageKind.JOINT_STATE
         return bool(_field_columns(topic.columns, "position")), joints

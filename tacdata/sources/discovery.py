@@ -50,6 +50,8 @@ class Discovery:
 
     readers: list[EpisodeReader] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
+    #: Recording files (MCAP, bags) a folder-layout walk passed over, relative to the source.
+    skipped_recordings: list[str] = field(default_factory=list)
     failed: list[TacdataError] = field(default_factory=list)
 
 
@@ -86,7 +88,7 @@ def no_episodes_error(path: Path, found: Discovery, schema: RigSchema) -> Source
     Under the default ``folder`` layout a folder of MCAP files or ROS bags holds no episode
     folders; the fix is a schema of the recordings' layout, which ``schema draft`` writes.
     """
-    recordings = [s.split(":", 1)[0] for s in found.skipped if ": not part of an episode folder" in s]
+    recordings = found.skipped_recordings
     if recordings and schema.source.layout.value == "folder":
         more = f" and {len(recordings) - 3} more" if len(recordings) > 3 else ""
         return SourceError(
@@ -142,6 +144,7 @@ def _folder_session(root: Path, found: Discovery) -> None:
             )
         for name in files:
             if name.endswith(_RECORDING_SUFFIXES) or name == "metadata.yaml":
+                found.skipped_recordings.append(str((folder / name).relative_to(root)))
                 found.skipped.append(
                     f"{(folder / name).relative_to(root)}: not part of an episode folder (the schema's "
                     "source.layout is folder)"
