@@ -329,12 +329,24 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
         return sample
 
     def _add_clip(
-        self, sample: dict[str, Any], ep: EpisodeInfo, rows: np.ndarray, canvas: np.ndarray
+        self,
+        sample: dict[str, Any],
+        ep: EpisodeInfo,
+        rows: np.ndarray,
+        canvas: np.ndarray,
+        stack: np.ndarray | None = None,
     ) -> None:
-        """``frames`` and, unless raw tiles suffice, ``tactile`` of the clip at ``rows``."""
+        """``frames`` and, unless raw tiles suffice, ``tactile`` of the clip at ``rows``.
+
+        ``stack`` is the clip's :meth:`tactile_stack` when the caller already made it.
+        """
         sample["frames"] = torch.from_numpy(canvas).permute(0, 3, 1, 2)
-        if (self.tactile.flagged or self.tactile_source == "features") and self._has_tactile():
-            sample["tactile"] = _stack_views(self.tactile_stack(ep, rows, canvas))
+        if self._clip_views_wanted():
+            sample["tactile"] = _stack_views(self.tactile_stack(ep, rows, canvas) if stack is None else stack)
+
+    def _clip_views_wanted(self) -> bool:
+        """Whether samples carry ``tactile`` (maps, or stored views): raw canvas tiles are in ``frames``."""
+        return (self.tactile.flagged or self.tactile_source == "features") and self._has_tactile()
 
     def _numeric(self, ep: EpisodeInfo, t: int) -> dict[str, Any]:
         ix = self.index

@@ -113,14 +113,23 @@ class Stage2Dataset(Stage1Dataset):
         else:
             rows, pad = clip_window(t, self.spec.frame_offsets, ep.length)
         now = t + m
-        canvas_now = None
+        both = np.concatenate([rows, now])
+        canvas_both = None
         if self.tactile_source == "canvas":  # one decode pass for the clip and the offsets
-            both = self.canvas(ep, np.concatenate([rows, now]))
-            canvas, canvas_now = both[: len(rows)], both[len(rows) :]
+            canvas_both = self.canvas(ep, both)
+            canvas = canvas_both[: len(rows)]
         else:
             canvas = self.canvas(ep, rows)
-        self._add_clip(sample, ep, rows, canvas)
-        sample["tactile_now"] = self._fit_now(_stack_views(self.tactile_stack(ep, now, canvas_now)))
+        if self._clip_views_wanted():
+            # One transform pass over the clip and the offsets: an offset that is a multiple of
+            # the stride lands on a clip frame, whose maps (or stored views) are made once.
+            stack = self.tactile_stack(ep, both, canvas_both)
+            self._add_clip(sample, ep, rows, canvas, stack=stack[: len(rows)])
+            now_stack = stack[len(rows) :]
+        else:
+            self._add_clip(sample, ep, rows, canvas)
+            now_stack = self.tactile_stack(ep, now, None if canvas_both is None else canvas_both[len(rows) :])
+        sample["tactile_now"] = self._fit_now(_stack_views(now_stack))
         sample["frames_is_pad"] = torch.from_numpy(pad)
         for key in self.video_keys:
             sample[f"video.{key}"] = self.frames(ep, key, rows)

@@ -13,10 +13,14 @@ tactile view and per episode (DESIGN.md, "Tactile values"):
 * ``residual`` (upstream's "signed" mode): ``clip((frame - frame_0) / 255, -1, 1)`` per channel.
 * ``raw``: 8-bit frames, not flagged tactile (upstream's raw mode sends them down the RGB branch).
 
-The blur is upstream's own call, ``cv2.GaussianBlur(cleaned, (0, 0), sigma)`` on float32
-(kernel of ``round(8 sigma + 1) | 1`` taps, reflect-101 borders), one frame at a time and only
-on frames with a pixel above the noise floor (a blur of zeros is zeros). Every other step is
-an OpenCV call on one frame too, while it sits in cache (:func:`_stress_maps`); numpy's
+The blur is upstream's ``cv2.GaussianBlur(cleaned, (0, 0), sigma)`` on float32: its kernel
+(``cv2.getGaussianKernel``, ``round(8 sigma + 1) | 1`` taps) and reflect-101 borders, run as
+two 1-D ``cv2.filter2D`` passes (:func:`gaussian_blur`). Those take about 25% less time than
+``GaussianBlur``'s own separable engine on a 128x128 tile (its row pass is the slow half) and
+equal it within float32 rounding (the row pass bit for bit, the sum over the column kernel in
+another order: 1e-6 relative at most, 1e-7 of a map value). It runs one frame at a time and
+only on frames with a pixel above the noise floor (a blur of zeros is zeros). Every other step
+is an OpenCV call on one frame too, while it sits in cache (:func:`_stress_maps`); numpy's
 whole-clip passes cost about as much again as the blur. A forked child must
 not touch the OpenCV thread pool its parent started, not even to resize it (it hangs in
 ``pthread_cond_destroy``, opencv/opencv#5150): a fork hook sets the parent to one thread just
@@ -44,6 +48,7 @@ __all__ = [
     "TactileMode",
     "TactileTransform",
     "compute_baseline",
+    "gaussian_blur",
     "to_gray",
 ]
 
@@ -93,6 +98,36 @@ def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     baseline = np.median(stack, axis=0).astype(np.float32)
     noise = np.percentile(np.abs(stack - baseline), 99, axis=0).astype(np.float32)
     return baseline, noise
+
+
+def gaussian_kernel(sigma: float) -> np.ndarray:
+    """The ``(1, taps)`` float32 kernel ``cv2.GaussianBlur(src32f, (0, 0), sigma)`` builds.
+
+    ``round(8 sigma + 1) | 1`` taps (OpenCV's rule for float images).
+    """
+    taps = round(sigma * 8 + 1) | 1  # cvRound: half to even, as round()
+    return np.ascontiguousarray(cv2.getGaussianKernel(taps, sigma, cv2.CV_32F).reshape(1, taps))
+
+
+def gaussian_blur(
+    src: np.ndarray, sigma: float, dst: np.ndarray | None = None, scratch: np.ndarray | None = None
+) -> np.ndarray:
+    """``cv2.GaussianBlur(src, (0, 0), sigma)`` of a float32 ``(H, W)`` image, into ``dst``.
+
+    The same kernel and borders (reflect-101) as two 1-D ``cv2.filter2D`` passes, rows into
+    ``scratch`` then columns into ``dst`` (``src`` may be ``dst``). Equal to ``GaussianBlur``
+    within float32 rounding; about 25% faster on 128x128 (see the module docstring).
+    """
+    row = gaussian_kernel(sigma)
+    dst = np.empty_like(src) if dst is None else dst
+    _blur(src, row, np.ascontiguousarray(row.T), dst, np.empty_like(src) if scratch is None else scratch)
+    return dst
+
+
+def _blur(src: np.ndarray, row: np.ndarray, column: np.ndarray, dst: np.ndarray, scratch: np.ndarray) -> None:
+    """The two passes of :func:`gaussian_blur`, kernels given (made once per clip)."""
+    cv2.filter2D(src, -1, row, dst=scratch, borderType=cv2.BORDER_REFLECT_101)
+    cv2.filter2D(scratch, -1, column, dst=dst, borderType=cv2.BORDER_REFLECT_101)
 
 
 @dataclass(frozen=True)
@@ -199,9 +234,12 @@ def _stress_maps(
     h, w = frames.shape[1:3]
     tile = np.empty((h, w, 3), dtype=np.uint8)
     rgb = np.empty((h, w, 3), dtype=np.float32)
+    rows = np.empty((h, w), dtype=np.float32)  # the blur's row pass
     minus_one = np.full((h, w), -1.0, dtype=np.float32)
     scale = 2.0 * opts.gain / 255.0
     sigma = float(opts.blur_sigma)
+    row = gaussian_kernel(sigma) if sigma > 0 else None
+    column = None if row is None else np.ascontiguousarray(row.T)
     direct = all(out[k].flags.c_contiguous for k in range(len(out)))
     scratch = None if direct else np.empty((h, w), dtype=np.float32)
     for k in range(len(frames)):
@@ -213,8 +251,8 @@ def _stress_maps(
         cv2.absdiff(m, baseline, dst=m)
         cv2.subtract(m, floor, dst=m)
         cv2.threshold(m, 0.0, 0.0, cv2.THRESH_TOZERO, dst=m)
-        if sigma > 0 and cv2.hasNonZero(m):
-            cv2.GaussianBlur(m, (0, 0), sigmaX=sigma, sigmaY=sigma, dst=m)
+        if row is not None and column is not None and cv2.hasNonZero(m):
+            _blur(m, row, column, m, rows)
         cv2.scaleAdd(m, scale, minus_one, dst=m)
         cv2.threshold(m, 1.0, 0.0, cv2.THRESH_TRUNC, dst=m)
         if scratch is not None:

@@ -92,6 +92,27 @@ def test_tactile_views_cropped_from_canvas(train_dataset: Path, index: DatasetIn
     assert torch.equal(current["tactile_now"], s["tactile_now"])
 
 
+@pytest.mark.parametrize("source", ["canvas", "features"])
+def test_maps_of_clip_and_offsets_are_those_of_their_own_rows(
+    train_dataset: Path, index: DatasetIndex, source: str
+) -> None:
+    """One transform pass serves the clip and the offsets; each gets the maps of its own rows."""
+    ds = Stage2Dataset(train_dataset, index=index, tactile_source=source, progress=False)  # type: ignore[arg-type]
+    shared = 0
+    for i in range(150, 400, 9):
+        s = ds[i]
+        ep, t = ds.locate(i)
+        m = s["tactile_offset"].numpy()
+        shared += int((m % 4 == 0).any())
+        clip = np.minimum(t + 4 * np.arange(13), ep.length - 1)
+        for key, rows in (("tactile", clip), ("tactile_now", t + m)):
+            want = torch.from_numpy(np.stack(ds.tactile_views(ep, rows), axis=1)).permute(0, 1, 4, 2, 3)
+            if key == "tactile_now":  # stored 120x160 views are stretched to 128x128 (canvas: as is)
+                want = ds._fit_now(want)
+            assert torch.equal(s[key], want)
+    assert shared > 0  # some offsets landed on clip frames, whose maps were made once
+
+
 def test_write_back_delay_replay(train_dataset: Path, index: DatasetIndex) -> None:
     ds = Stage2Dataset(train_dataset, index=index, tactile_source="canvas", write_back_delay=3)
     s = ds[60]

@@ -22,7 +22,7 @@ from tacdata.errors import DatasetError
 from tacdata.train import DatasetIndex, Stage1Dataset, Stage2Dataset, TactileTransform, collate
 from tacdata.train.decode import LeRobotFrameDecoder
 from tacdata.train.index import EpisodeInfo
-from tacdata.train.tactile import BaselineCache
+from tacdata.train.tactile import BaselineCache, gaussian_blur
 
 from .conftest import FOREIGN_TACTILE, FOREIGN_VISUAL
 
@@ -103,6 +103,19 @@ def test_named_options_and_features_of_an_episode_starting_in_contact(foreign_da
     sample = ds[3]
     assert sample["frames"].shape == (13, 3, 256, 640)  # canvas composed from the camera features
     assert sample["tactile"].shape == (13, 2, 1, 120, 160)  # one grey channel per view
+
+
+@pytest.mark.parametrize("shape", [(128, 128), (120, 160), (480, 640), (17, 23), (5, 40), (1, 30)])
+def test_blur_equals_opencvs_gaussian_blur(shape: tuple[int, int]) -> None:
+    """Two 1-D filter2D passes give upstream's GaussianBlur within float32 rounding, any sigma."""
+    rng = np.random.default_rng(shape[0])
+    sparse = np.maximum(rng.normal(-3.0, 3.0, shape) * 30.0, 0.0).astype(np.float32)  # like cleaned maps
+    for sigma in (0.3, 0.5, 1.0, 1.5, 2.0, 3.0, 6.2):
+        want = cv2.GaussianBlur(sparse, (0, 0), sigmaX=sigma, sigmaY=sigma)
+        got = gaussian_blur(sparse, sigma)
+        assert np.abs(got - want).max() <= 2e-6 * np.abs(want).max(), sigma
+        inplace = sparse.copy()
+        assert gaussian_blur(inplace, sigma, dst=inplace) is inplace and np.array_equal(inplace, got)
 
 
 def test_references_are_per_episode_and_bounded() -> None:
