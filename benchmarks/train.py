@@ -5,7 +5,8 @@ ingest --view-features`` from three synthetic 480x640 episodes, through a ``Data
 ``num_workers`` 0 and 2 in the same run, drawing the same shuffled sample indices. The plain
 dataset gets the Stage-1 ``delta_timestamps`` (13 canvas frames at stride 4, 48 actions).
 Targets: with ``tactile="stress"`` at most 1.25x the time per sample of ``tactile="raw"``
-(Stage 1 and Stage 2; the median over rounds of each round's ratio); both at least 1.5x the
+(Stage 1 and Stage 2; the median over rounds of each round's ratio, raw and stress measured
+back to back, stress first in every other round); both at least 1.5x the
 fastest plain path: LeRobot's pyav backend and its default, torchcodec. torchcodec needs
 FFmpeg's libraries on the library path when its process starts
 (``tacdata.video.torchcodec_libs``), so when it does not load in this process each of its
@@ -16,6 +17,7 @@ stress maps computed on the stored 480x640 tactile views (``tactile_source="feat
 against the 128x128 canvas tiles (the default): time per sample and how much the maps differ.
 
     .venv/bin/python benchmarks/train.py [--dataset DIR] [--keep DIR] [--samples N] [--rounds N]
+        [--plain-rounds N]
 """
 
 from __future__ import annotations
@@ -217,11 +219,17 @@ def main() -> int:
     parser.add_argument("--dataset", type=Path, help="use this tacdata dataset instead of making one")
     parser.add_argument("--keep", type=Path, help="make (or reuse) the dataset in this folder")
     parser.add_argument("--samples", type=int, default=164, help="samples per measurement (default 164)")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
+    parser.add_argument(
+        "--rounds", type=int, default=7, help="interleaved rounds of the tacdata paths (default 7)"
+    )
+    parser.add_argument(
+        "--plain-rounds", type=int, default=2, help="of which the plain paths run in the first N (default 2)"
+    )
     parser.add_argument("--plain", help=argparse.SUPPRESS)  # internal: one plain measurement
     parser.add_argument("--workers", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--order", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    args.plain_rounds = max(1, min(args.plain_rounds, args.rounds))  # the 1.5x target needs one
     if args.plain:
         return plain_only(args.dataset, args.plain, args.workers, [int(i) for i in args.order.split(",")])
 
@@ -250,14 +258,17 @@ def main() -> int:
         cpu: dict[str, dict[int, float]] = {}
         by_round: dict[str, list[float]] = {}  # each round's best rate over the worker counts
         for rnd in range(args.rounds):  # interleaved rounds: robust to load spikes
+            pairs: list[tuple[str, Any, Any]] = [
+                ("Stage1 raw", raw1, collate),
+                ("Stage1 stress", stage1, collate),
+                ("Stage2 raw", raw2, collate),
+                ("Stage2 stress", stage2, collate),
+            ]
+            if rnd % 2:  # stress first in odd rounds: a drift in the machine's speed cancels out
+                pairs = [pairs[1], pairs[0], pairs[3], pairs[2]]
+            measured = [(name, plain, None) for name, plain in plains] if rnd < args.plain_rounds else []
             for workers in (0, 2):
-                for name, ds, fn in (
-                    *((name, plain, None) for name, plain in plains),
-                    ("Stage1 raw", raw1, collate),
-                    ("Stage1 stress", stage1, collate),
-                    ("Stage2 raw", raw2, collate),
-                    ("Stage2 stress", stage2, collate),
-                ):
+                for name, ds, fn in (*measured, *pairs):
                     if isinstance(ds, PlainInSubprocess):
                         rate, ms = ds.throughput(order, workers)
                     else:
@@ -295,9 +306,11 @@ def main() -> int:
         ok = True
         for stage in ("Stage1", "Stage2"):
             # The target is judged on the median over rounds of the ratio within each round
-            # (raw and stress measured minutes apart at most): a best-of-rounds ratio pairs
+            # (raw and stress measured seconds apart): a best-of-rounds ratio pairs
             # each configuration's luckiest round, which on a shared VM can be 10% apart.
-            paired = np.median(np.array(by_round[f"{stage} raw"]) / np.array(by_round[f"{stage} stress"]))
+            ratios = np.array(by_round[f"{stage} raw"]) / np.array(by_round[f"{stage} stress"])
+            paired = float(np.median(ratios))
+            print(f"{stage}: stress/raw time per sample by round: {', '.join(f'{r:.2f}' for r in ratios)}")
             cost = best[f"{stage} raw"] / best[f"{stage} stress"]
             vs_raw = best[f"{stage} raw"] / plain_best
             vs_stress = best[f"{stage} stress"] / plain_best

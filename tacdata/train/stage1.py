@@ -432,9 +432,15 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
         if self.tactile.flagged:
             unique, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
             if len(unique) < len(rows):
-                once = self.tactile_stack(ep, unique, None if canvas is None else canvas[first])
-                return once[inverse]
-        raw = self._raw_views(ep, rows, canvas)
+                # the tiles of each row once (not a copy of whole canvas frames), then repeated
+                return self._stack(ep, unique, canvas, None if canvas is None else first)[inverse]
+        return self._stack(ep, rows, canvas)
+
+    def _stack(
+        self, ep: EpisodeInfo, rows: np.ndarray, canvas: np.ndarray | None, pick: np.ndarray | None = None
+    ) -> np.ndarray:
+        """:meth:`tactile_stack` of distinct ``rows`` (``canvas[pick]`` their frames when given)."""
+        raw = self._raw_views(ep, rows, canvas, pick)
         if any(v.shape != raw[0].shape for v in raw):
             raise DatasetError(
                 f"tactile views differ in size ({', '.join(str(v.shape[1:3]) for v in raw)}); "
@@ -449,7 +455,13 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
             self.tactile.apply(frames, ref, out=out[:, v])
         return out
 
-    def _raw_views(self, ep: EpisodeInfo, rows: np.ndarray, canvas: np.ndarray | None) -> list[np.ndarray]:
+    def _raw_views(
+        self, ep: EpisodeInfo, rows: np.ndarray, canvas: np.ndarray | None, pick: np.ndarray | None = None
+    ) -> list[np.ndarray]:
+        """Each tactile view's 8-bit frames at ``rows``: views of the canvas tiles, or decoded.
+
+        ``pick``: the frames of ``rows`` are ``canvas[pick]``; only the tiles are copied.
+        """
         if self.tactile_source == "features":
             return [self._decode(ep, key, rows) for key in self._tactile_features()]
         tiles = self._tactile_tiles()
@@ -457,8 +469,10 @@ class Stage1Dataset(torch.utils.data.Dataset[dict[str, Any]]):
             raise DatasetError(
                 "the canvas has no tactile tiles; pass tactile_keys= or tactile='raw'", file=self.index.root
             )
-        full = self.canvas(ep, rows) if canvas is None else canvas
-        return [full[:, t.y : t.y + t.h, t.x : t.x + t.w] for t in tiles]
+        if canvas is None:
+            canvas, pick = self.canvas(ep, rows), None
+        frames = slice(None) if pick is None else pick
+        return [canvas[frames, t.y : t.y + t.h, t.x : t.x + t.w] for t in tiles]
 
     def _episode_references(self, ep: EpisodeInfo) -> tuple[Any, ...]:
         """Per-view references from the episode's own first frames (its segment of a shared file)."""
