@@ -2,7 +2,8 @@
 
 For every MCAP file and bag under a path: topics, message types, encodings, counts, rates,
 time ranges (log time) and gaps, plus what tacdata would make of each topic (camera, tactile or
-table stream, frame size, whether messages carry header stamps) and every defect found.
+table stream, frame size, whether messages carry header stamps; for a type it does not know, the
+numbers a ``kind: table`` stream of it would read) and every defect found.
 Damaged files are reported, not fatal: a truncated MCAP is read up to its cut for the report.
 """
 
@@ -38,6 +39,8 @@ class TopicReport:
     max_gap_s: float | None = None
     gaps: list[tuple[float, float]] = field(default_factory=list)
     out_of_order: int = 0
+    #: camera, tactile, table, text; ``numbers``: a type tacdata does not know, whose numbers
+    #: (``columns``) a ``kind: table`` stream reads.
     stream: str | None = None
     detail: str | None = None
     stamp: str | None = None
@@ -210,6 +213,7 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
     try:
         msg = store.decode(raw)
         if kind is None:
+            _probe_numbers(msg, topic)
             return
         stamp = stamp_ns(msg)
         if stamp:
@@ -241,6 +245,20 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             topic.detail = ", ".join(names[:6]) + (f", ... ({len(names)} columns)" if len(names) > 6 else "")
     except TacdataError as exc:
         topic.problem = exc.message
+
+
+def _probe_numbers(msg: Any, topic: TopicReport) -> None:
+    """A type tacdata does not know: the numbers a ``kind: table`` stream of it would read."""
+    from tacdata.sources.messages.fields import NumericLayout
+
+    try:
+        names = NumericLayout.of(msg).columns
+    except ValueError:  # a payload (too many numbers): not a table
+        return
+    if names:
+        topic.stream, topic.columns = "numbers", names
+        shown = ", ".join(names[:6]) + (f", ... ({len(names)} columns)" if len(names) > 6 else "")
+        topic.detail = f"{shown} (declare it a `kind: table` stream to read them)"
 
 
 def format_report(report: InspectReport) -> str:

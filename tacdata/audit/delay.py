@@ -20,6 +20,7 @@ from tacdata.audit.options import AuditOptions
 
 __all__ = ["clean_differences", "hold_onsets", "onset_score", "step_up", "sustained_mean"]
 
+
 def clean_differences(
     diff: np.ndarray, keyframe: np.ndarray, *, intra_only: bool, guard: int = 2
 ) -> np.ndarray:

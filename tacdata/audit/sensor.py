@@ -53,9 +53,7 @@ def contact_levels(
     return level(Phase.TRANSITION), level(Phase.APPROACH)
 
 
-def contact_imprints(
-    thumbnails: np.ndarray, holds: Sequence[tuple[int, int]], *, before: int
-) -> list[float]:
+def contact_imprints(thumbnails: np.ndarray, holds: Sequence[tuple[int, int]], *, before: int) -> list[float]:
     """How much each hold changes the view's image beyond what the codec alone changes (8-bit
     levels): the median over the hold's later three quarters of the mean absolute difference
     to a reference frame ``before + 1`` frames before the hold, minus the same median over the

@@ -94,9 +94,16 @@ def draft_schema(
         if any(t.count >= opts.min_messages for t in topics):
             return _Drafter(file, opts).draft(name, Path(report.path))
     unreadable = next((f"{f.errors[0]}; " for f in report.files if f.errors), "")  # why, when it is known
+    numbers = [t.topic for f in report.files for t in f.topics if t.stream == "numbers"]
+    hint = (
+        f"; {', '.join(numbers[:4])} {'are' if len(numbers) > 1 else 'is'} of a type tacdata does not "
+        "know: write a schema declaring it a `kind: table` stream to read its numbers"
+        if numbers
+        else ""
+    )
     raise SchemaError(
         f"{unreadable}no camera, tactile or numeric topic with {opts.min_messages}+ messages to draft a "
-        "schema from (`tacdata inspect` lists what is there and what tacdata reads)",
+        f"schema from (`tacdata inspect` lists what is there and what tacdata reads){hint}",
         file=Path(report.path),
     )
 
@@ -142,6 +149,12 @@ class _Drafter:
             self.notes.append(
                 f"canvas: {len(visual)} visual and {len(tactile)} tactile tiles; delete `canvas` to store "
                 "each view as its own video feature instead"
+            )
+        numbers = [t for t in self.file.topics if t.stream == "numbers" and not t.problem]
+        for t in numbers[:8]:
+            self.notes.append(
+                f"{t.topic} ({t.msgtype}) is a type tacdata does not know; declared a `kind: table` stream "
+                f"it gives {len(t.columns)} columns by field path ({', '.join(t.columns[:3])}, ...)"
             )
         self.notes.append("task: the file name as a fixed text; use `metadata_key` or `fixed` for yours")
         self.notes.append("robot_type: unknown; set your robot's (LeRobot `robot_type`)")

@@ -140,7 +140,7 @@ _VIEW = _section(
 
 RIG: dict[str, Field] = _section(
     name=Field("str", required=True, doc="Schema name."),
-    description=Field("str", empty=True, doc="Free text (optional; datasets of tacdata 0.1 store \"\")."),
+    description=Field("str", empty=True, doc='Free text (optional; datasets of tacdata 0.1 store "").'),
     robot_type=Field("str", required=True, doc="LeRobot `robot_type`."),
     fps=Field("int", required=True, minimum=1, maximum=100_000, doc="Control rate in Hz (the dataset fps)."),
     source=Field(

@@ -28,6 +28,7 @@ __all__ = ["VIEW_PREFIX", "DatasetIndex", "EpisodeInfo", "VideoFeature"]
 #: LeRobot's prefix of camera features; upstream names views after these features.
 VIEW_PREFIX = "observation.images."
 
+
 @dataclass(frozen=True)
 class EpisodeInfo:
     """One episode: its rows in the dataset and where its frames sit in each video file."""

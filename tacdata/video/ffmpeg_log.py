@@ -26,8 +26,14 @@ __all__ = ["LOGLEVEL_VARIABLE", "ffmpeg_quiet", "no_python_log_callback"]
 LOGLEVEL_VARIABLE = "TACDATA_FFMPEG_LOGLEVEL"
 #: FFmpeg's log levels by name (libavutil/log.h).
 _LEVELS = {
-    "quiet": -8, "panic": 0, "fatal": 8, "error": 16,
-    "warning": 24, "info": 32, "verbose": 40, "debug": 48,
+    "quiet": -8,
+    "panic": 0,
+    "fatal": 8,
+    "error": 16,
+    "warning": 24,
+    "info": 32,
+    "verbose": 40,
+    "debug": 48,
 }
 _DONE = False
 

@@ -245,4 +245,3 @@ def _matrix(column: pl.Series) -> np.ndarray:
         if row:
             out[i, : len(row)] = np.asarray(row, dtype=np.float64)
     return out
-

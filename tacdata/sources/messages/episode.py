@@ -146,7 +146,7 @@ class MessageEpisode:
         self._check()
         out = []
         for topic, info in self._store.topics().items():
-            kind = message_kind(info.msgtype)
+            kind = self._kind(topic, info)
             skind = stream_kind(topic, kind) if kind is not None else None
             if skind is None:
                 continue
@@ -166,6 +166,10 @@ class MessageEpisode:
         self._topic(name)  # raises the precise error (missing or unsupported type)
         raise SourceError(f"topic {name!r} is not a stream", episode=self._id, stream=name)
 
+    def _kind(self, topic: str, info: TopicInfo) -> MessageKind | None:
+        """What ``topic`` carries: its type's kind, or its numbers when it is read as a table."""
+        return message_kind(info.msgtype, as_table=topic in self._options.numeric_topics)
+
     def _topic(self, name: str) -> tuple[TopicInfo, MessageKind]:
         self._check()
         topics = self._store.topics()
@@ -177,7 +181,7 @@ class MessageEpisode:
                 stream=name,
                 file=self._store.path,
             )
-        kind = message_kind(info.msgtype)
+        kind = self._kind(name, info)
         if kind is None:
             raise SourceError(
                 f"topic {name!r} has message type {info.msgtype!r}, which tacdata cannot read as a "
@@ -325,7 +329,7 @@ class MessageEpisode:
         times: dict[str, list[int]] = {}
         fast: dict[str, Any] = {}
         for topic, info in self._store.topics().items():
-            kind = message_kind(info.msgtype)
+            kind = self._kind(topic, info)
             if kind is not None and kind.is_table:
                 builders[topic] = TableBuilder(kind, info.msgtype)
             elif kind is not None and kind.is_video:

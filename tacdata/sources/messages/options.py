@@ -55,6 +55,10 @@ class SourceOptions:
         truncated: Policy for recordings cut short (:class:`TruncatedPolicy`).
         depth_max: Per topic of 16-bit depth images, the raw value stored as white (8-bit
             video keeps ``min(value, depth_max) * 255 // depth_max``).
+        numeric_topics: Topics read as numeric tables whatever their message type: a type
+            tacdata does not know (a rig's own ``franka_msgs/FrankaState``) gives every number
+            in it as a column named by field path (``q[0]``, ``gripper/width``). Set from the
+            rig schema's ``kind: table`` streams.
     """
 
     time_source: TimeSource = TimeSource.HEADER
@@ -64,6 +68,7 @@ class SourceOptions:
     metadata_topic: str | None = "/metadata"
     truncated: TruncatedPolicy = TruncatedPolicy.ERROR
     depth_max: Mapping[str, int] = field(default_factory=dict)
+    numeric_topics: frozenset[str] = frozenset()
 
     def time_source_of(self, topic: str) -> TimeSource:
         """The clock used for ``topic``."""
@@ -99,6 +104,10 @@ class SourceOptions:
                 if not isinstance(value, Mapping):
                     raise SchemaError("depth_max must map topics to raw 16-bit values", stream=key)
                 kwargs[key] = {str(t): int(v) for t, v in value.items()}
+            elif key == "numeric_topics":
+                if isinstance(value, str) or not all(isinstance(t, str) for t in value or ()):
+                    raise SchemaError("numeric_topics must be a list of topic names", stream=key)
+                kwargs[key] = frozenset(value or ())
             elif key == "truncated":
                 kwargs[key] = _enum(TruncatedPolicy, value, key)
             else:
@@ -124,8 +133,9 @@ def _choices(kind: type[enum.Enum]) -> str:
 def schema_source_options(schema: Any) -> dict[str, Any]:
     """Reader options from a rig schema (``tacdata.schema.RigSchema``) for ``open_episodes``.
 
-    Merges ``source.options``, ``source.episode_marker`` and each stream's ``time_source``
-    (keyed by its topic). Pass the result as ``open_episodes(path, options=...)``.
+    Merges ``source.options``, ``source.episode_marker``, each stream's ``time_source``
+    (keyed by its topic) and the topics of its table streams (``numeric_topics``). Pass the
+    result as ``open_episodes(path, options=...)``.
     """
     source = schema.source
     options: dict[str, Any] = dict(source.options)
@@ -134,6 +144,8 @@ def schema_source_options(schema: Any) -> dict[str, Any]:
     depth = {s.key: s.depth_max for s in schema.streams.values() if getattr(s, "depth_max", None)}
     if depth:
         options["depth_max"] = depth
+    tables = {s.key for s in schema.streams.values() if getattr(s.kind, "value", s.kind) == "table"}
+    options["numeric_topics"] = sorted(tables | set(options.get("numeric_topics", ())))
     options["time_sources"] = {
         s.key: getattr(s.time_source, "value", s.time_source)
         for s in schema.streams.values()

@@ -8,7 +8,9 @@ next target); ``sensor_msgs/Joy`` (a teleop device) -> ``axes[i]``, ``buttons[i]
 ``data[0]``, ``data[1]``, ...; ``geometry_msgs`` poses, twists, wrenches, accelerations,
 vectors, points, quaternions and transforms -> their named fields (:data:`VECTOR_FIELDS`:
 ``position/x`` .. ``orientation/w`` for a pose, so ``field: position`` keeps ``x``, ``y``,
-``z``), stamped or not.
+``z``), stamped or not. Any other type read as a table -> every number in it, by field path
+(:class:`~tacdata.sources.messages.fields.NumericLayout`: ``q[0]`` .. ``q[6]``,
+``gripper/width``; ``field: q`` keeps the ``q[i]``).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 
 from tacdata.errors import DecodeError
 from tacdata.sources.base import Table
-from tacdata.sources.messages.fields import as_floats, get
+from tacdata.sources.messages.fields import NumericLayout, as_floats, get
 from tacdata.sources.messages.types import VECTOR_TYPES, MessageKind, normalize_type
 
 __all__ = ["VECTOR_FIELDS", "TableBuilder", "select_field"]
@@ -92,6 +94,7 @@ class TableBuilder:
         if kind is MessageKind.VECTOR and self._vector is None:
             raise DecodeError(f"{msgtype!r} is not a geometry message tacdata reads")
         self._columns: list[str] | None = [c for c, _ in self._vector] if self._vector else None
+        self._layout: NumericLayout | None = None  # FIELDS: found from the first message
         self._joints: list[str] | None = None
         self._fields: list[str] = []
         self._rows: list[np.ndarray] = []
@@ -110,6 +113,8 @@ class TableBuilder:
             self._columns = self._columns or ["data"]
         elif self._vector is not None:
             row = np.array([_number(msg, path) for _, path in self._vector], dtype=np.float64)
+        elif self.kind is MessageKind.FIELDS:
+            row = self._fields_row(msg)
         else:
             row, columns = _joy_row(msg) if self._joy else _array_row(msg)
             if self._columns is None:
@@ -121,6 +126,17 @@ class TableBuilder:
                 )
         self._rows.append(row)
         self._times.append(int(time_ns))
+
+    def _fields_row(self, msg: Any) -> np.ndarray:
+        try:
+            if self._layout is None:
+                self._layout = NumericLayout.of(msg)
+                if not self._layout.columns:
+                    raise ValueError("the message holds no numbers")
+                self._columns = self._layout.columns
+            return self._layout.row(msg)
+        except ValueError as exc:
+            raise DecodeError(f"{exc} (row {len(self._rows) + 1})") from None
 
     def _joint_row(self, msg: Any) -> np.ndarray:
         names = [str(n) for n in (get(msg, "name") or [])]

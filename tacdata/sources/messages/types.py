@@ -14,7 +14,12 @@ from tacdata.sources.base import StreamKind
 __all__ = [
     "SUPPORTED",
     "VECTOR_TYPES",
-    "MessageKind", "message_kind", "normalize_type", "stream_kind", "supported_types"]
+    "MessageKind",
+    "message_kind",
+    "normalize_type",
+    "stream_kind",
+    "supported_types",
+]
 
 #: The supported types in one line, for error messages.
 SUPPORTED = (
@@ -22,7 +27,8 @@ SUPPORTED = (
     "CompressedVideo/RawImage/CompressedImage, std_msgs Float32/Float64/Int*/UInt*/Bool, "
     "std_msgs *MultiArray, std_msgs/String, trajectory_msgs/JointTrajectory, sensor_msgs/Joy, "
     "geometry_msgs Pose/Twist/Wrench/Accel/Vector3/Point/"
-    "Quaternion (plain or Stamped) and TransformStamped, foxglove PoseInFrame"
+    "Quaternion (plain or Stamped) and TransformStamped, foxglove PoseInFrame; any other type "
+    "as a table of its numbers (declare the topic as a `kind: table` stream)"
 )
 
 
@@ -36,6 +42,7 @@ class MessageKind(enum.Enum):
     SCALAR = "scalar"
     ARRAY = "array"
     VECTOR = "vector"  # fixed named numeric fields: poses, twists, wrenches (tables.VECTOR_FIELDS)
+    FIELDS = "fields"  # any other type a schema reads as a table: its numbers by field path
     TEXT = "text"
 
     @property
@@ -46,7 +53,13 @@ class MessageKind(enum.Enum):
     @property
     def is_table(self) -> bool:
         """Whether messages of this kind are rows of a numeric table."""
-        return self in (MessageKind.JOINT_STATE, MessageKind.SCALAR, MessageKind.ARRAY, MessageKind.VECTOR)
+        return self in (
+            MessageKind.JOINT_STATE,
+            MessageKind.SCALAR,
+            MessageKind.ARRAY,
+            MessageKind.VECTOR,
+            MessageKind.FIELDS,
+        )
 
 
 #: geometry_msgs types read as fixed numeric columns; the columns are in tables.VECTOR_FIELDS.
@@ -90,9 +103,14 @@ def normalize_type(name: str) -> str:
     return "/".join(parts)
 
 
-def message_kind(msgtype: str) -> MessageKind | None:
-    """The kind of a message type, or ``None`` when tacdata cannot read it."""
-    return _KINDS.get(normalize_type(msgtype))
+def message_kind(msgtype: str, *, as_table: bool = False) -> MessageKind | None:
+    """The kind of a message type, or ``None`` when tacdata cannot read it.
+
+    ``as_table``: the topic is read as a numeric table (a rig schema's ``kind: table``
+    stream), so a type tacdata does not know is read by its numbers (``FIELDS``).
+    """
+    kind = _KINDS.get(normalize_type(msgtype))
+    return MessageKind.FIELDS if kind is None and as_table else kind
 
 
 def stream_kind(topic: str, kind: MessageKind) -> StreamKind | None:
