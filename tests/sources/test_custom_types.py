@@ -339,3 +339,64 @@ def test_a_ros1_bag_of_a_custom_type_reads_from_its_embedded_definition(tmp_path
     assert list(table.columns) == [f"q[{i}]" for i in range(7)]
     assert table.columns["q[6]"].tolist() == [0.0, 1.0, 2.0, 3.0]
     assert table.time_ns.tolist() == [T0 + i * 1_000_000 for i in range(4)]
+
+
+def _humble_like_bag(path: Path, encoding: str) -> Path:
+    """A ROS 2 sqlite3 bag of a FrankaState whose definition the recorder did not find
+    (``encoding``: what rosbag2 then writes, ``unknown``), as Humble-era bags store none."""
+    import sqlite3
+
+    from rosbags.rosbag2 import Writer as Bag2Writer
+
+    store = _store()
+    with Bag2Writer(path, version=8) as w:
+        conn = w.add_connection("/franka_state", "franka_msgs/msg/FrankaState", typestore=store)
+        for i in range(3):
+            t = T0 + i * 1_000_000
+            w.write(
+                conn,
+                t,
+                store.serialize_cdr(_franka(store, t, np.full(7, float(i))), "franka_msgs/msg/FrankaState"),
+            )
+    with sqlite3.connect(next(path.glob("*.db3"))) as db:
+        db.execute(
+            "UPDATE message_definitions SET encoding = ?, encoded_message_definition = ''", (encoding,)
+        )
+    return path
+
+
+@pytest.mark.parametrize("encoding", ["unknown", ""])
+def test_a_bag_without_the_definition_reads_it_from_msg_paths(tmp_path: Path, encoding: str) -> None:
+    bag = _humble_like_bag(tmp_path / "bag", encoding)
+    with pytest.raises(
+        DecodeError,
+        match=r"point the source option msg_paths at the folder holding its package "
+        r"\(franka_msgs/msg/FrankaState\.msg\)",
+    ):
+        _episode(bag, "/franka_state").read_table("/franka_state")
+    workspace = tmp_path / "ws" / "src"
+    (workspace / "other").mkdir(parents=True)
+    with pytest.raises(DecodeError, match=r"no franka_msgs/msg/FrankaState\.msg under msg_paths"):
+        next(
+            iter(open_episodes(bag, {"numeric_topics": ["/franka_state"], "msg_paths": [str(workspace)]}))
+        ).read_table("/franka_state")  # type: ignore[attr-defined]
+    msg = workspace / "franka_ros2" / "franka_msgs" / "msg"
+    msg.mkdir(parents=True)
+    (msg / "FrankaState.msg").write_text(FRANKA)
+    (ep,) = open_episodes(bag, {"numeric_topics": ["/franka_state"], "msg_paths": [str(tmp_path / "ws")]})
+    table = ep.read_table("/franka_state", field="q")
+    assert table.columns["q[0]"].tolist() == [0.0, 1.0, 2.0]
+    assert table.time_ns.tolist() == [T0 + i * 1_000_000 for i in range(3)]
+
+
+def test_schema_msg_paths_are_relative_to_the_schema_file(tmp_path: Path) -> None:
+    from tacdata.schema import load_schema
+    from tacdata.sources.messages import schema_source_options
+
+    doc = yaml.safe_load((REPO / "schemas" / "rerun_rosbag2.yaml").read_text())
+    doc["source"]["options"]["msg_paths"] = "ws/src:/opt/ros/msgs"  # folders as in PATH
+    (tmp_path / "rig").mkdir()
+    (tmp_path / "rig" / "rig.yaml").write_text(yaml.safe_dump(doc))
+    options = schema_source_options(load_schema(tmp_path / "rig" / "rig.yaml"))
+    assert options["msg_paths"] == [str(tmp_path / "rig" / "ws/src"), "/opt/ros/msgs"]
+    assert options["numeric_topics"] == ["/joint_state"]  # the schema's table streams

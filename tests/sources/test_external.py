@@ -103,8 +103,21 @@ def test_empty_message_definition_is_a_precise_error(external: Path) -> None:
     (topic,) = report.files[0].topics
     assert topic.problem == (
         "cannot decode led_array_msgs/msg/Status: the bag has no message definition for it and it is "
-        "not a standard ROS 1 type"
+        "not a standard ROS 1 type; point the source option msg_paths at the folder holding its package "
+        "(led_array_msgs/msg/Status.msg)"
     )
+
+
+def test_a_msg_paths_definition_must_match_the_bags_md5(external: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "led_array_msgs" / "msg"
+    folder.mkdir(parents=True)
+    (folder / "Status.msg").write_text("uint8 state\n")  # not the definition the bag was recorded with
+    path = external / "webviz/fixtures/bag-with-empty-message-definition.bag"
+    (ep,) = open_episodes(path, {"msg_paths": [str(tmp_path)], "numeric_topics": ["/led_array_status"]})
+    with pytest.raises(
+        DecodeError, match=r"the definition in .*Status\.msg's md5 \w+ differs from the bag's 53a14e"
+    ):
+        ep.read_table("/led_array_status")  # type: ignore[attr-defined]
 
 
 def test_realsense_bag_padding_tolerated(external: Path) -> None:
@@ -189,3 +202,23 @@ def test_rosbag2_split_bag_without_metadata_yaml(external: Path, storage: str) -
     assert any(
         e.startswith("truncated: the bag was not closed: metadata.yaml is missing") for e in report.errors
     )
+
+
+def test_types_tacdata_does_not_know_read_as_numbers_from_a_real_bag(external: Path) -> None:
+    """plotjuggler's tilt_laser.bag: an Xsens driver's own GPS and thermistor types, and
+    sensor_msgs/Imu, read by field path from the bag's embedded definitions."""
+    path = external / "plotjuggler/datasamples/tilt_laser.bag"
+    (plain,) = open_episodes(path)
+    assert "/imu_data" not in {s.name for s in plain.streams()}  # not a stream unless declared
+    (ep,) = open_episodes(path, {"numeric_topics": ["/imu_data", "/temperature", "/info_gps"]})
+    imu = ep.read_table("/imu_data")
+    assert len(imu) == 356 and len(imu.columns) == 37
+    assert list(imu.columns)[:4] == ["orientation/x", "orientation/y", "orientation/z", "orientation/w"]
+    assert "linear_acceleration/z" in imu.columns and "orientation_covariance[8]" in imu.columns
+    assert np.all(np.diff(imu.time_ns) >= 0)
+    g = imu.columns["linear_acceleration/z"]
+    assert 5.0 < abs(float(np.median(g))) < 15.0  # gravity, in m/s^2
+    temperature = ep.read_table("/temperature")
+    assert list(temperature.columns) == ["reading", "min_reading", "max_reading"] and len(temperature) == 712
+    gps = ep.read_table("/info_gps", field="gps[0]")
+    assert list(gps.columns) == ["m_id", "m_navigationStatus", "m_signalQuality", "m_signalStrength"]

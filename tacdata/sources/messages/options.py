@@ -7,8 +7,10 @@ The rig schema's ``source`` section maps onto :class:`SourceOptions` through
 from __future__ import annotations
 
 import enum
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from tacdata.errors import SchemaError
@@ -59,6 +61,12 @@ class SourceOptions:
             tacdata does not know (a rig's own ``franka_msgs/FrankaState``) gives every number
             in it as a column named by field path (``q[0]``, ``gripper/width``). Set from the
             rig schema's ``kind: table`` streams.
+        msg_paths: Folders holding ROS message packages (``<package>/msg/<Name>.msg``, found
+            anywhere below each folder, a workspace's ``src`` for one) for the types a bag does
+            not define: ROS 2 ``.db3`` bags of Humble and earlier store no definitions, and some
+            ROS 1 tools write empty ones. A list, or one string of folders separated by ``:``
+            as in ``PATH`` (a schema's ``source.options`` takes the string); in a schema,
+            relative folders are from the schema file's folder.
     """
 
     time_source: TimeSource = TimeSource.HEADER
@@ -69,6 +77,7 @@ class SourceOptions:
     truncated: TruncatedPolicy = TruncatedPolicy.ERROR
     depth_max: Mapping[str, int] = field(default_factory=dict)
     numeric_topics: frozenset[str] = frozenset()
+    msg_paths: tuple[str, ...] = ()
 
     def time_source_of(self, topic: str) -> TimeSource:
         """The clock used for ``topic``."""
@@ -108,6 +117,11 @@ class SourceOptions:
                 if isinstance(value, str) or not all(isinstance(t, str) for t in value or ()):
                     raise SchemaError("numeric_topics must be a list of topic names", stream=key)
                 kwargs[key] = frozenset(value or ())
+            elif key == "msg_paths":
+                paths = _folders(value)
+                if not all(isinstance(v, str) for v in paths):
+                    raise SchemaError("msg_paths must be a folder or a list of folders", stream=key)
+                kwargs[key] = tuple(paths)
             elif key == "truncated":
                 kwargs[key] = _enum(TruncatedPolicy, value, key)
             else:
@@ -115,6 +129,13 @@ class SourceOptions:
                     raise SchemaError(f"{key} must be a topic name, found {value!r}", stream=key)
                 kwargs[key] = value
         return cls(**kwargs)
+
+
+def _folders(value: Any) -> list[Any]:
+    """``msg_paths`` as a list: one string holds folders separated like ``PATH`` (``a:b``)."""
+    if isinstance(value, str):
+        return [p for p in value.split(os.pathsep) if p]
+    return list(value or ())
 
 
 def _enum(kind: type[enum.Enum], value: Any, key: str) -> Any:
@@ -144,6 +165,9 @@ def schema_source_options(schema: Any) -> dict[str, Any]:
     depth = {s.key: s.depth_max for s in schema.streams.values() if getattr(s, "depth_max", None)}
     if depth:
         options["depth_max"] = depth
+    folder = getattr(schema, "path", None)
+    if options.get("msg_paths") and folder is not None:  # relative to the schema file, as users write them
+        options["msg_paths"] = [str(Path(folder).parent / p) for p in _folders(options["msg_paths"])]
     tables = {s.key for s in schema.streams.values() if getattr(s.kind, "value", s.kind) == "table"}
     options["numeric_topics"] = sorted(tables | set(options.get("numeric_topics", ())))
     options["time_sources"] = {

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 from tacdata.errors import DecodeError
 
-__all__ = ["MAX_TRAILING_BYTES", "Ros1Decoders", "Ros2Decoders", "ros_type_name"]
+__all__ = ["MAX_TRAILING_BYTES", "Ros1Decoders", "Ros2Decoders", "folder_typestore", "ros_type_name"]
 
 #: Trailing bytes after a ROS 1 message that are ignored (and reported) rather than refused.
 MAX_TRAILING_BYTES = 16
@@ -84,18 +85,56 @@ def _typestore_from(is_msg: bool, data: str, typename: str) -> Any:
     return store
 
 
+@cache
+def folder_typestore(msg_paths: tuple[str, ...], ros_version: int) -> tuple[Any, dict[str, Path]]:
+    """The standard typestore plus every ``<package>/msg/<Name>.msg`` under ``msg_paths``.
+
+    Also returns each type's file. Files that do not parse are left out (the type then stays
+    unknown and its error names the folders searched).
+    """
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    files: dict[str, Path] = {}
+    for folder in msg_paths:
+        root = Path(folder).expanduser()
+        if not root.is_dir():
+            raise DecodeError(f"msg_paths folder {root} does not exist; point it at your message packages")
+        for msg in sorted(root.rglob("*.msg")):
+            if msg.parent.name == "msg":
+                files.setdefault(f"{msg.parent.parent.name}/msg/{msg.stem}", msg)
+    store = get_typestore(Stores.ROS1_NOETIC if ros_version == 1 else Stores.LATEST)
+    found: dict[str, Any] = {}
+    for name, path in files.items():
+        if name in store.fielddefs:
+            continue  # a standard type: its standard definition stays
+        try:
+            found.update(get_types_from_msg(path.read_text(), name))
+        except Exception:  # rosbags' parser raises several kinds; the type stays unknown
+            continue
+    try:
+        store.register(found)
+    except Exception:  # one type refers to a type found nowhere: register those that stand alone
+        for name, fielddefs in found.items():
+            try:
+                store.register({name: fielddefs})
+            except Exception:  # rosbags raises TypesysError; this type stays unknown
+                continue
+    return store, files
+
+
 class Ros1Decoders:
     """Decoders of ROS 1 connections (one typestore per connection, tolerant of padding)."""
 
-    def __init__(self) -> None:
+    def __init__(self, msg_paths: tuple[str, ...] = ()) -> None:
         self.trailing: dict[str, int] = {}
+        self.msg_paths = tuple(msg_paths)
 
     def decoder_for(self, connection: Any) -> Callable[[bytes], Any] | None:
         """A decoder for a ROS 1 connection, or ``None`` when this is not a ROS 1 connection."""
         if type(connection.ext).__name__ != "ConnectionExtRosbag1":
             return None
         typename = ros_type_name(connection.msgtype)
-        store = _typestore(connection, typename, ros_version=1)
+        store = _typestore(connection, typename, ros_version=1, msg_paths=self.msg_paths)
         msgdef = store.get_msgdef(typename)
 
         def decode(data: bytes) -> Any:
@@ -119,9 +158,10 @@ class Ros1Decoders:
 class Ros2Decoders:
     """Decoders of ROS 2 CDR connections (one typestore per connection)."""
 
-    def __init__(self) -> None:
+    def __init__(self, msg_paths: tuple[str, ...] = ()) -> None:
         #: Topic to the reason its embedded definition was replaced by the standard one.
         self.fallbacks: dict[str, str] = {}
+        self.msg_paths = tuple(msg_paths)
 
     def decoder_for(self, connection: Any) -> Callable[[bytes], Any] | None:
         """A decoder for a ROS 2 connection, or ``None`` when this is not a ROS 2 connection."""
@@ -131,7 +171,7 @@ class Ros2Decoders:
         if fmt != "cdr":
             raise DecodeError(f"serialization format {fmt!r} is not supported (only cdr)")
         typename = ros_type_name(connection.msgtype)
-        stores = [_typestore(connection, typename, ros_version=2)]
+        stores = [_typestore(connection, typename, ros_version=2, msg_paths=self.msg_paths)]
         standard = standard_typestore(2)
         if stores[0] is not standard and typename in standard.fielddefs:
             stores.append(standard)
@@ -158,7 +198,7 @@ class Ros2Decoders:
         return decode
 
 
-def _typestore(connection: Any, typename: str, *, ros_version: int) -> Any:
+def _typestore(connection: Any, typename: str, *, ros_version: int, msg_paths: tuple[str, ...] = ()) -> Any:
     try:
         store = _own_typestore(connection, typename, ros_version=ros_version)
     except Exception as exc:  # rosbags' parsers raise TypesysError and parser errors
@@ -168,16 +208,27 @@ def _typestore(connection: Any, typename: str, *, ros_version: int) -> Any:
         reason = "the bag has no message definition for it"
     if store is not None and typename in store.fielddefs:
         return store
-    standard = standard_typestore(ros_version)
+    standard, files = (
+        folder_typestore(msg_paths, ros_version) if msg_paths else (standard_typestore(ros_version), {})
+    )
+    where = f"the definition in {files[typename]}" if typename in files else "the standard definition"
     if typename not in standard.fielddefs:
+        package, _, name = typename.partition("/msg/")
+        wanted = f"{package}/msg/{name}.msg"
+        fix = (
+            f"no {wanted} under msg_paths ({', '.join(msg_paths)})"
+            if msg_paths
+            else f"point the source option msg_paths at the folder holding its package ({wanted})"
+        )
         raise DecodeError(
-            f"cannot decode {connection.msgtype}: {reason} and it is not a standard ROS {ros_version} type"
+            f"cannot decode {connection.msgtype}: {reason} and it is not a standard ROS {ros_version} "
+            f"type; {fix}"
         )
     if ros_version == 1 and connection.digest:
         have = standard.generate_msgdef(typename)[1]
         if have != connection.digest and connection.digest != "*":
             raise DecodeError(
-                f"cannot decode {connection.msgtype}: {reason} and the standard definition's md5 {have} "
+                f"cannot decode {connection.msgtype}: {reason} and {where}'s md5 {have} "
                 f"differs from the bag's {connection.digest}"
             )
     return standard

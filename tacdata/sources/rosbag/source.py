@@ -62,4 +62,5 @@ def open_bags(
         else:
             rel = bag.relative_to(path)
             base = (rel.with_suffix("") if bag.is_file() else rel).as_posix()
-        yield from split_episodes(BagStore(bag, truncated=opts.truncated), base_id=base, options=opts)
+        store = BagStore(bag, truncated=opts.truncated, msg_paths=opts.msg_paths)
+        yield from split_episodes(store, base_id=base, options=opts)

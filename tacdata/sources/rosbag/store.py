@@ -52,18 +52,25 @@ class BagStore:
     Args:
         path: ``.bag`` file, ROS 2 bag folder, or ROS 2 storage file (``.db3``/``.mcap``).
         truncated: What to do with a ROS 1 bag without its index (recorder interrupted).
+        msg_paths: Folders of ROS message packages for the types the bag does not define.
 
     Raises:
         SourceError: The bag cannot be opened (missing files, bad metadata, unknown storage),
             or it is truncated under ``TruncatedPolicy.ERROR``.
     """
 
-    def __init__(self, path: Path, *, truncated: TruncatedPolicy = TruncatedPolicy.ERROR) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        truncated: TruncatedPolicy = TruncatedPolicy.ERROR,
+        msg_paths: tuple[str, ...] = (),
+    ) -> None:
         self._path = Path(path)
         self.ros_version = 1 if self._path.suffix == ROS1_SUFFIX else 2
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
-        self._ros1 = Ros1Decoders()
-        self._ros2 = Ros2Decoders()
+        self._ros1 = Ros1Decoders(msg_paths)
+        self._ros2 = Ros2Decoders(msg_paths)
         self._factories: list[Ros1Decoders | Ros2Decoders] = [self._ros1, self._ros2]
         self._linear: Ros1Scan | None = None
         self._salvage: Ros2Salvage | None = None
@@ -78,6 +85,12 @@ class BagStore:
         try:
             opened = self._open()
         except SourceError as exc:
+            if self.ros_version == 2 and isinstance(exc.__cause__, KeyError):
+                # rosbags refuses a definition encoding it does not map: rosbag2 writes
+                # ``unknown`` when the recorder found no definition of a type. Its storage is
+                # whole: read it directly (the type then needs msg_paths, or is standard).
+                self._storage_only(f"a message definition encoded {one_line(exc.__cause__)}")
+                return
             if self.ros_version != 1 or "index" not in str(exc.__cause__):
                 raise
             self.truncated = True  # cut inside the index the recorder was writing as it closed
@@ -124,6 +137,15 @@ class BagStore:
         self._start, self._end, self._count = scan.start_ns, scan.end_ns, scan.message_count
         kinds = sorted({kind for kind, *_ in scan.files})
         self._facts = {"format": "rosbag2", "storage": "/".join(kinds), "truncated": True, "damage": why}
+        self._plan = None
+
+    def _storage_only(self, why: str) -> None:
+        """Read a closed ROS 2 bag from its storage files, as :meth:`_salvage_ros2` does."""
+        scan = self._salvage = salvage(self._path, zstd=message_zstd(self._path))
+        self._connections = scan.connections
+        self._start, self._end, self._count = scan.start_ns, scan.end_ns, scan.message_count
+        kinds = sorted({kind for kind, *_ in scan.files})
+        self._facts = {"format": "rosbag2", "storage": "/".join(kinds), "read": f"from storage ({why})"}
         self._plan = None
 
     def _open(self) -> Any:
@@ -324,7 +346,9 @@ class BagStore:
             if scan is not None
             else []
         )
-        if self._salvage is not None:
+        if self._salvage is not None and "damage" not in self._facts:
+            cut = [f"{self._path.name}: read {self._facts['read']}"]
+        elif self._salvage is not None:
             cut = [
                 f"{self._path.name}: ROS 2 bag not closed by its recorder: {self._facts['damage']}; "
                 f"{self._salvage.message_count} complete messages read from its storage"
