@@ -9,6 +9,7 @@ Damaged files are reported, not fatal: a truncated MCAP is read up to its cut fo
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,7 +86,12 @@ class InspectReport:
 
 
 def inspect_path(
-    path: Path, *, gap_factor: float = 3.0, max_gaps: int = 5, decode: bool = True
+    path: Path,
+    *,
+    gap_factor: float = 3.0,
+    max_gaps: int = 5,
+    decode: bool = True,
+    msg_paths: Sequence[str] = (),
 ) -> InspectReport:
     """Inspect an MCAP file, a bag, or a folder of them.
 
@@ -94,6 +100,8 @@ def inspect_path(
         gap_factor: A gap is an interval longer than this many times the topic's median period.
         max_gaps: Longest gaps listed per topic.
         decode: Decode each readable topic's first message (frame size, stamps, defects).
+        msg_paths: Folders of ROS message packages for the types a bag does not define (the
+            source option ``msg_paths``).
 
     Raises:
         SourceError: ``path`` does not exist or holds no MCAP file or bag.
@@ -112,26 +120,32 @@ def inspect_path(
             f"no MCAP file or ROS bag at {path} (looked for .mcap, .bag, .db3 and metadata.yaml folders)",
             file=path,
         )
+    folders = tuple(msg_paths)
     return InspectReport(
         path=str(path),
-        files=[_inspect_one(t, gap_factor=gap_factor, max_gaps=max_gaps, decode=decode) for t in targets],
+        files=[
+            _inspect_one(t, gap_factor=gap_factor, max_gaps=max_gaps, decode=decode, msg_paths=folders)
+            for t in targets
+        ],
     )
 
 
-def _open(target: Path) -> MessageStore:
+def _open(target: Path, msg_paths: tuple[str, ...]) -> MessageStore:
     from tacdata.sources.mcap.store import McapStore
     from tacdata.sources.rosbag.store import BagStore, is_bag
 
     if is_bag(target):
-        return BagStore(target, truncated=TruncatedPolicy.RECOVER)
+        return BagStore(target, truncated=TruncatedPolicy.RECOVER, msg_paths=msg_paths)
     return McapStore(target, truncated=TruncatedPolicy.RECOVER)
 
 
-def _inspect_one(target: Path, *, gap_factor: float, max_gaps: int, decode: bool) -> FileReport:
+def _inspect_one(
+    target: Path, *, gap_factor: float, max_gaps: int, decode: bool, msg_paths: tuple[str, ...]
+) -> FileReport:
     fmt = "mcap" if target.suffix == ".mcap" and target.is_file() else "rosbag"
     report = FileReport(path=str(target), format=fmt)
     try:
-        store = _open(target)
+        store = _open(target, msg_paths)
         report.facts = store.describe()  # type: ignore[attr-defined]
         report.format = str(report.facts.get("format", fmt))
         if report.facts.get("truncated"):

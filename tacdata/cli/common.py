@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
@@ -28,6 +29,11 @@ __all__ = [
 EXIT_FAILED = 1  # the work ran and found problems
 EXIT_USAGE = 2  # bad usage or input stopped the run
 EXIT_INTERNAL = 3  # an unexpected internal error (a bug): one line and a saved traceback
+
+
+def split_paths(text: str) -> tuple[str, ...]:
+    """Folders given as one option, separated like ``PATH`` (``a:b``)."""
+    return tuple(p for p in text.split(os.pathsep) if p)
 
 
 def fail(exc: TacdataError, code: int = EXIT_USAGE) -> NoReturn:

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, fail
+from tacdata.cli.common import EXIT_FAILED, fail, split_paths
 from tacdata.errors import TacdataError
 
 
@@ -24,6 +24,13 @@ def inspect(
     decode: Annotated[
         bool, typer.Option(help="Decode each topic's first message (frame size, stamps, defects).")
     ] = True,
+    msg_paths: Annotated[
+        str,
+        typer.Option(
+            help="Folders of ROS message packages (<pkg>/msg/<Name>.msg) for types the bag does not "
+            "define (Humble .db3 bags), separated by ':'."
+        ),
+    ] = "",
 ) -> None:
     """Topics, types, counts, rates, time ranges and gaps of a recording.
 
@@ -35,7 +42,9 @@ def inspect(
     from tacdata.inspect import format_report, inspect_path
 
     try:
-        report = inspect_path(path, gap_factor=gap_factor, max_gaps=max_gaps, decode=decode)
+        report = inspect_path(
+            path, gap_factor=gap_factor, max_gaps=max_gaps, decode=decode, msg_paths=split_paths(msg_paths)
+        )
     except TacdataError as exc:
         fail(exc)
     if json_out:

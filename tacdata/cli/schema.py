@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from tacdata.cli.common import EXIT_FAILED, fail
+from tacdata.cli.common import EXIT_FAILED, fail, split_paths
 from tacdata.errors import TacdataError
 
 schema_app = typer.Typer(
@@ -60,6 +61,13 @@ def draft(
     recording: Annotated[Path, typer.Argument(help="An MCAP file, a ROS 1 bag or a ROS 2 bag folder.")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write here instead of stdout.")] = None,
     name: Annotated[str | None, typer.Option(help="Schema name (default: from the file name).")] = None,
+    msg_paths: Annotated[
+        str,
+        typer.Option(
+            help="Folders of ROS message packages for types the bag does not define, separated by "
+            "':'; the draft keeps them (source.options.msg_paths, relative to --out)."
+        ),
+    ] = "",
 ) -> None:
     """Draft a rig schema from a recording's topics (every guess listed in its header).
 
@@ -69,10 +77,14 @@ def draft(
     """
     from tacdata.inspect import inspect_path
     from tacdata.schema import schema_from_dict
-    from tacdata.schema.draft import draft_schema
+    from tacdata.schema.draft import DraftOptions, draft_schema
 
+    folders = split_paths(msg_paths)
+    here = (out.resolve().parent if out is not None else Path.cwd()).resolve()
+    written = tuple(os.path.relpath(Path(f).resolve(), here) for f in folders)  # as the schema reads them
     try:
-        drafted = draft_schema(inspect_path(recording), name=name)
+        report = inspect_path(recording, msg_paths=folders)
+        drafted = draft_schema(report, name=name, options=DraftOptions(msg_paths=written))
         schema_from_dict(drafted.document)  # a draft that does not validate is tacdata's bug: exit 3
     except TacdataError as exc:
         fail(exc)

@@ -25,6 +25,7 @@ header so the user knows what to check. The guesses, each a named option of
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +59,8 @@ class DraftOptions:
     tactile_hints: tuple[str, ...] = ("tactile", "gelsight", "digit", "9dtact", "intac", "gel_", "xela")
     command_hints: tuple[str, ...] = ("command", "cmd", "target", "leader", "action", "desired")
     gripper_hints: tuple[str, ...] = ("gripper", "finger", "width")
+    #: ``source.options.msg_paths`` of the draft (as the schema file will read them).
+    msg_paths: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -130,7 +133,7 @@ class _Drafter:
             "description": f"Drafted from {path.name}",
             "robot_type": "unknown",
             "fps": fps,
-            "source": {"layout": layout, **self._truncated()},
+            "source": {"layout": layout, **self._source_options()},
             "task": {"fixed": path.stem},
             "clock": clock,
             "alignment": self._alignment(fps),
@@ -159,6 +162,13 @@ class _Drafter:
         self.notes.append("task: the file name as a fixed text; use `metadata_key` or `fixed` for yours")
         self.notes.append("robot_type: unknown; set your robot's (LeRobot `robot_type`)")
         return SchemaDraft(doc, self.notes, given)
+
+    def _source_options(self) -> dict[str, Any]:
+        options = dict(self._truncated().get("options", {}))
+        if self.opts.msg_paths:
+            options["msg_paths"] = os.pathsep.join(self.opts.msg_paths)
+            self.notes.append("source: msg_paths, the message definitions the recording lacks")
+        return {"options": options} if options else {}
 
     def _truncated(self) -> dict[str, Any]:
         """``options: {truncated: recover}`` for a recording its recorder did not finish."""

@@ -342,25 +342,34 @@ def test_a_ros1_bag_of_a_custom_type_reads_from_its_embedded_definition(tmp_path
 
 
 def _humble_like_bag(path: Path, encoding: str) -> Path:
-    """A ROS 2 sqlite3 bag of a FrankaState whose definition the recorder did not find
-    (``encoding``: what rosbag2 then writes, ``unknown``), as Humble-era bags store none."""
+    """A ROS 2 sqlite3 bag of joint states and a FrankaState whose definition the recorder did
+    not find (``encoding``: what rosbag2 then writes, ``unknown``), as Humble-era bags store none."""
     import sqlite3
 
     from rosbags.rosbag2 import Writer as Bag2Writer
 
     store = _store()
+    joints = store.types["sensor_msgs/msg/JointState"]
     with Bag2Writer(path, version=8) as w:
         conn = w.add_connection("/franka_state", "franka_msgs/msg/FrankaState", typestore=store)
+        js = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
         for i in range(3):
             t = T0 + i * 1_000_000
-            w.write(
-                conn,
-                t,
-                store.serialize_cdr(_franka(store, t, np.full(7, float(i))), "franka_msgs/msg/FrankaState"),
+            franka = _franka(store, t, np.full(7, float(i)))
+            w.write(conn, t, store.serialize_cdr(franka, "franka_msgs/msg/FrankaState"))
+            state = joints(
+                header=_header(store, t),
+                name=["j1"],
+                position=np.array([float(i)]),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
             )
+            w.write(js, t, store.serialize_cdr(state, "sensor_msgs/msg/JointState"))
     with sqlite3.connect(next(path.glob("*.db3"))) as db:
         db.execute(
-            "UPDATE message_definitions SET encoding = ?, encoded_message_definition = ''", (encoding,)
+            "UPDATE message_definitions SET encoding = ?, encoded_message_definition = '' "
+            "WHERE topic_type = 'franka_msgs/msg/FrankaState'",
+            (encoding,),
         )
     return path
 
@@ -377,9 +386,8 @@ def test_a_bag_without_the_definition_reads_it_from_msg_paths(tmp_path: Path, en
     workspace = tmp_path / "ws" / "src"
     (workspace / "other").mkdir(parents=True)
     with pytest.raises(DecodeError, match=r"no franka_msgs/msg/FrankaState\.msg under msg_paths"):
-        next(
-            iter(open_episodes(bag, {"numeric_topics": ["/franka_state"], "msg_paths": [str(workspace)]}))
-        ).read_table("/franka_state")  # type: ignore[attr-defined]
+        options = {"numeric_topics": ["/franka_state"], "msg_paths": [str(workspace)]}
+        next(iter(open_episodes(bag, options))).read_table("/franka_state")  # type: ignore[attr-defined]
     msg = workspace / "franka_ros2" / "franka_msgs" / "msg"
     msg.mkdir(parents=True)
     (msg / "FrankaState.msg").write_text(FRANKA)
@@ -387,6 +395,21 @@ def test_a_bag_without_the_definition_reads_it_from_msg_paths(tmp_path: Path, en
     table = ep.read_table("/franka_state", field="q")
     assert table.columns["q[0]"].tolist() == [0.0, 1.0, 2.0]
     assert table.time_ns.tolist() == [T0 + i * 1_000_000 for i in range(3)]
+    assert ep.read_table("/joint_states").columns["position/j1"].tolist() == [0.0, 1.0, 2.0]
+    if encoding:
+        return  # the commands, once
+    runner = CliRunner()
+    blind = runner.invoke(app, ["inspect", str(bag)])
+    assert "PROBLEM /franka_state: cannot decode" in blind.output and "msg_paths" in blind.output
+    shown = runner.invoke(
+        app, ["inspect", str(bag), "--msg-paths", f"{workspace / 'other'}:{tmp_path / 'ws'}"]
+    )
+    assert "numbers q[0], q[1]" in shown.output and "PROBLEM" not in shown.output, shown.output
+    out = tmp_path / "schemas" / "rig.yaml"
+    out.parent.mkdir()
+    drafted = runner.invoke(app, ["schema", "draft", str(bag), "-o", str(out), "--msg-paths", str(workspace)])
+    assert drafted.exit_code == 0, drafted.output
+    assert yaml.safe_load(out.read_text())["source"]["options"]["msg_paths"] == "../ws/src"
 
 
 def test_schema_msg_paths_are_relative_to_the_schema_file(tmp_path: Path) -> None:
