@@ -189,6 +189,8 @@ def test_json_protobuf_like_and_oversized_messages() -> None:
     assert layout.row({"arm": {"q": [2.0, 3.0]}, "ok": False, "mode": "x"}).tolist() == [2.0, 3.0, 0.0]
     with pytest.raises(ValueError, match="field arm/q is missing"):
         layout.row({"ok": True})
+    with pytest.raises(ValueError, match="array arm/q holds values that are not numbers"):
+        layout.row({"arm": {"q": ["a", "b"]}, "ok": True})
     with pytest.raises(ValueError, match="field ok is not a number: 'yes'"):
         layout.row({"arm": {"q": [0, 0]}, "ok": "yes"})
     foxglove = NumericLayout.of({"timestamp": {"sec": 1, "nsec": 2}, "width": 640, "K": [1.0, 0.0]})

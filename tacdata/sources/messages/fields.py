@@ -120,7 +120,7 @@ class NumericLayout:
         Raises:
             ValueError: A field is missing, is not a number, or an array changed length.
         """
-        parts: list[np.ndarray] = []
+        numbers: list[float] = []
         for path, length in self._entries:
             value = msg
             for depth, step in enumerate(path):
@@ -138,17 +138,20 @@ class NumericLayout:
                     raise ValueError(f"field {_column(path)} is missing")
             if length is None:
                 try:
-                    parts.append(np.array([float(value)]))
+                    numbers.append(float(value))
                 except (TypeError, ValueError):
                     raise ValueError(f"field {_column(path)} is not a number: {value!r}") from None
                 continue
-            values = as_floats(value)
+            try:
+                values = as_floats(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"array {_column(path)} holds values that are not numbers") from None
             if len(values) != length:
                 raise ValueError(
                     f"array {_column(path)} has {len(values)} values where the first message had {length}"
                 )
-            parts.append(values)
-        return np.concatenate(parts) if parts else np.zeros(0)
+            numbers.extend(values.tolist())
+        return np.array(numbers, dtype=np.float64)
 
 
 def _column(path: _Path) -> str:
