@@ -153,7 +153,10 @@ class _Drafter:
                 f"canvas: {len(visual)} visual and {len(tactile)} tactile tiles; delete `canvas` to store "
                 "each view as its own video feature instead"
             )
-        numbers = [t for t in self.file.topics if t.stream == "numbers" and not t.problem]
+        drafted = {topic.topic for topic in self.topics.values()}
+        numbers = [
+            t for t in self.file.topics if t.stream == "numbers" and not t.problem and t.topic not in drafted
+        ]
         for t in numbers[:8]:
             self.notes.append(
                 f"{t.topic} ({t.msgtype}) is a type tacdata does not know; declared a `kind: table` stream "
@@ -184,13 +187,21 @@ class _Drafter:
     def _add_streams(self) -> None:
         left_out = []
         for topic in self.file.topics:
-            if topic.stream not in ("camera", "tactile", "table") or topic.problem:
+            lowered = topic.topic.lower()
+            # a type tacdata does not know is drafted only when named like a gripper: the
+            # gripper width drives phases, and drivers often publish it in their own status type
+            gripper = topic.stream == "numbers" and any(h in lowered for h in self.opts.gripper_hints)
+            if (topic.stream not in ("camera", "tactile", "table") and not gripper) or topic.problem:
                 continue
             if topic.count < self.opts.min_messages:
                 left_out.append(f"{topic.topic} ({topic.count} message{'s' if topic.count != 1 else ''})")
                 continue
-            lowered = topic.topic.lower()
-            kind = topic.stream
+            kind = "table" if gripper else topic.stream
+            if gripper:
+                self.notes.append(
+                    f"{topic.topic} ({topic.msgtype}): a type tacdata does not know, named like a gripper, "
+                    f"read by its numbers ({len(topic.columns)} columns by field path)"
+                )
             if kind == "camera" and any(h in lowered for h in self.opts.tactile_hints):
                 kind = "tactile"
             spec: dict[str, Any] = {"kind": kind, "key": topic.topic}

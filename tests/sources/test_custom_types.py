@@ -425,3 +425,49 @@ def test_schema_msg_paths_are_relative_to_the_schema_file(tmp_path: Path) -> Non
     options = schema_source_options(load_schema(tmp_path / "rig" / "rig.yaml"))
     assert options["msg_paths"] == [str(tmp_path / "rig" / "ws/src"), "/opt/ros/msgs"]
     assert options["numeric_topics"] == ["/joint_state"]  # the schema's table streams
+
+
+def test_draft_takes_a_gripper_status_of_its_own_type_as_the_gripper(tmp_path: Path) -> None:
+    store = _store()
+    joints = store.types["sensor_msgs/msg/JointState"]
+    times = [T0 + i * 10_000_000 for i in range(20)]
+    states = [
+        (
+            t,
+            joints(
+                header=_header(store, t),
+                name=["j1", "j2"],
+                position=np.array([0.1 * i, 0.0]),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            ),
+        )
+        for i, t in enumerate(times)
+    ]
+    path = _write(
+        tmp_path / "rig.mcap",
+        store,
+        {
+            "/joint_states": ("sensor_msgs/msg/JointState", states),
+            "/gripper/status": (
+                "my_gripper/msg/Status",
+                [(t, _gripper(store, t, 0.08 - 0.002 * i)) for i, t in enumerate(times)],
+            ),
+            "/franka_state": (
+                "franka_msgs/msg/FrankaState",
+                [(t, _franka(store, t, np.zeros(7))) for t in times],
+            ),
+        },
+    )
+    out = tmp_path / "rig.yaml"
+    result = CliRunner().invoke(app, ["schema", "draft", str(path), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = yaml.safe_load(out.read_text())
+    (name,) = [n for n, spec in doc["streams"].items() if spec["key"] == "/gripper/status"]
+    assert doc["gripper"]["stream"] == name and doc["gripper"]["column"] == "width"
+    assert all(spec["key"] != "/franka_state" for spec in doc["streams"].values())  # named in the notes only
+    assert "/franka_state (franka_msgs/msg/FrankaState) is a type tacdata does not know" in out.read_text()
+    from tacdata.schema import load_schema
+
+    (ep,) = open_episodes(path, schema=load_schema(out))
+    assert ep.read_table("/gripper/status").columns["width"][0] == pytest.approx(0.08)
