@@ -25,7 +25,9 @@ from tests.conftest import REPO
 
 T0 = 1_700_000_000_000_000_000
 
-FRANKA = """std_msgs/Header header
+FRANKA = """uint8 MODE_IDLE=0
+uint8 MODE_MOVE=2
+std_msgs/Header header
 float64[7] q
 float64[7] dq
 float64[16] o_t_ee
@@ -337,6 +339,8 @@ def test_a_ros1_bag_of_a_custom_type_reads_from_its_embedded_definition(tmp_path
                 last_error="",
             )
             w.write(conn, t, store.serialize_ros1(msg, "franka_msgs/msg/FrankaState"))
+    whole = _episode(path, "/franka_state").read_table("/franka_state")
+    assert list(whole.columns)[-2:] == ["o_t_ee[15]", "robot_mode"]  # not the constants MODE_IDLE...
     table = _episode(path, "/franka_state").read_table("/franka_state", field="q")
     assert list(table.columns) == [f"q[{i}]" for i in range(7)]
     assert table.columns["q[6]"].tolist() == [0.0, 1.0, 2.0, 3.0]

@@ -207,7 +207,13 @@ def _field_names(msg: Any) -> list[str]:
     if descriptor is not None and hasattr(descriptor, "fields"):
         return [f.name for f in descriptor.fields]
     if dataclasses.is_dataclass(msg):
-        return [f.name for f in dataclasses.fields(msg)]  # not the ClassVar __msgtype__
+        # rosbags' generated classes annotate constants (``DEBUG = 1``) as the string
+        # "ClassVar[int]", which dataclasses takes for a field: they are not the message's numbers
+        return [
+            f.name
+            for f in dataclasses.fields(msg)
+            if not str(f.type).startswith(("ClassVar", "typing.ClassVar"))
+        ]
     slots = getattr(type(msg), "__slots__", None)
     if slots:
         return [slots] if isinstance(slots, str) else list(slots)
