@@ -24,6 +24,7 @@ import av
 import numpy as np
 
 from tacdata.errors import DecodeError
+from tacdata.malloc import keep_freed_memory
 from tacdata.video.errors import FFMPEG_ERRORS, decode_error
 from tacdata.video.ffmpeg_log import no_python_log_callback
 from tacdata.video.index import IndexCache, VideoIndex
@@ -89,11 +90,16 @@ class FrameDecoder:
         self._open: OrderedDict[Path, _OpenVideo] = OrderedDict()
         self._indexes = IndexCache(max(32, max_open))
         self.decoded = 0  # packets decoded so far (for benchmarks)
+        keep_freed_memory()  # forked DataLoader workers inherit it
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_open"] = OrderedDict()
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        keep_freed_memory()  # a spawned worker: its own process, tuned the same
+        self.__dict__.update(state)
 
     def _check_process(self) -> None:
         if os.getpid() != self._pid:  # forked: the parent's containers are not ours to use or free
