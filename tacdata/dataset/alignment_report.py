@@ -67,26 +67,32 @@ class TableReport:
     Attributes:
         rows: Rows of the table.
         method: ``timestamps`` (matched by time to a grid or camera clock) or ``index``.
-        max_offset_ms: Largest |row time - tick time| (index method with timestamps only).
+        max_offset_ms: Largest |row time - tick time| (index method with timestamps, and rows
+            matched to a table clock by timestamps).
+        held: Ticks that held the previous row (rows matched to a table clock by timestamps).
     """
 
     rows: int
     method: str
     max_offset_ms: float | None = None
+    held: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         doc: dict[str, Any] = {"rows": self.rows, "method": self.method}
         if self.max_offset_ms is not None:
             doc["max_offset_ms"] = self.max_offset_ms
+        if self.held is not None:
+            doc["held"] = self.held
         return doc
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> TableReport:
-        offset = doc.get("max_offset_ms")
+        offset, held = doc.get("max_offset_ms"), doc.get("held")
         return cls(
             rows=int(doc.get("rows") or 0),
             method=str(doc.get("method") or ""),
             max_offset_ms=float(offset) if offset is not None else None,
+            held=int(held) if held is not None else None,
         )
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tacdata.align import check_monotonic, fixed_grid, match_rows
+from tacdata.align import align_frames, check_monotonic, fixed_grid, match_rows
 from tacdata.dataset.alignment_report import TableReport
 from tacdata.errors import AlignmentError, SourceError
 from tacdata.schema import RigSchema, StreamSpec
@@ -164,6 +164,24 @@ def _rows_for_clock(
             clock.times_ns, table.time_ns, tolerance_ns=clock.tolerance_ns, stream=table.name, episode=episode
         )
         return rows, TableReport(rows=len(table), method="timestamps")
+    by_time = schema.alignment.tables_by_time(schema.source.layout) and name != schema.clock.stream
+    if by_time and clock.times_ns is not None and table.time_ns is not None and len(table):
+        # topics at their own rates (a 10 Hz gripper on a 30 Hz joint clock): each row to its
+        # nearest tick within tolerance, a tick without one holds the previous row, as frames do
+        check_monotonic(table.time_ns, stream=table.name, episode=episode)
+        matched = align_frames(
+            clock.times_ns,
+            table.time_ns,
+            n_ticks=n,
+            n_frames=len(table),
+            tolerance_ns=clock.tolerance_ns,
+            max_hold=schema.alignment.max_hold,
+            stream=table.name,
+            episode=episode,
+        )
+        worst_ms = round(matched.max_offset_ms, 3)
+        report = TableReport(rows=len(table), method="timestamps", max_offset_ms=worst_ms, held=matched.held)
+        return matched.source_index, report
     if len(table) != n:
         raise SourceError(
             f"row counts disagree: {table.name} has {len(table)} rows but the clock stream "

@@ -218,6 +218,7 @@ def _effective_schema(schema: RigSchema, opts: IngestOptions) -> RigSchema:
         tolerance_s=opts.tolerance_s if opts.tolerance_s is not None else a.tolerance_s,
         max_hold=opts.max_hold if opts.max_hold is not None else a.max_hold,
         index_fallback=a.index_fallback,
+        tables=a.tables,
     )
     doc = dict(schema.document)
     doc["alignment"] = {

@@ -117,6 +117,7 @@ def schema_from_dict(data: Any, *, file: Path | None = None) -> RigSchema:
             tolerance_s=doc["alignment"]["tolerance_s"],
             max_hold=doc["alignment"]["max_hold"],
             index_fallback=doc["alignment"]["index_fallback"],
+            tables=doc["alignment"]["tables"],
         ),
         gripper_spec=_gripper(doc["gripper"], streams, file),
         description=doc["description"] or "",

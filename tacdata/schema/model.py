@@ -177,6 +177,15 @@ class AlignmentSpec:
     tolerance_s: float | None = None
     max_hold: int = 3
     index_fallback: bool = True
+    #: ``auto``, ``index`` or ``timestamps``: how tables meet a table clock (:meth:`tables_by_time`).
+    tables: str = "auto"
+
+    def tables_by_time(self, layout: SourceLayout) -> bool:
+        """Whether tables meet a table clock by timestamps (``auto``: MCAP and bags, whose topics
+        run at their own rates) rather than one row per tick (``auto``: folder rigs)."""
+        if self.tables == "auto":
+            return layout is not SourceLayout.FOLDER
+        return self.tables == "timestamps"
 
 
 @dataclass(frozen=True)

@@ -190,8 +190,16 @@ RIG: dict[str, Field] = _section(
                 "int", default=3, minimum=0, maximum=1_000_000, doc="Ticks a gap may be filled by holding."
             ),
             index_fallback=Field("bool", default=True, doc="Align streams without timestamps by index."),
+            tables=Field(
+                "enum",
+                default="auto",
+                choices=("auto", "index", "timestamps"),
+                doc="How tables meet a table clock: `index` (one row per tick, as a folder rig records), "
+                "`timestamps` (each row to its nearest tick within tolerance, gaps held like frames: "
+                "topics at their own rates); `auto`: index for folder layouts, timestamps for MCAP/bags.",
+            ),
         ),
-        doc="Alignment policy of camera frames onto control ticks.",
+        doc="Alignment policy of camera frames and table rows onto control ticks.",
     ),
     streams=Field("map", required=True, names=True, item=Field("obj", sub=_STREAM), doc="Streams by name."),
     features=_optional_named_map(_FEATURE, "LeRobot numeric features (none: a dataset of videos only)."),
