@@ -104,6 +104,7 @@ def align_frames(
     stream: str,
     episode: str | None = None,
     index_fallback: bool = True,
+    unit: str = "frame",
 ) -> StreamAlignment:
     """Map a camera stream's frames onto ``n_ticks`` control ticks.
 
@@ -117,6 +118,7 @@ def align_frames(
         stream: Stream name (for reports and errors).
         episode: Episode id (for errors).
         index_fallback: Allow index alignment when timestamps are missing.
+        unit: What the stream's items are called in errors (``frame``; ``row`` for a table).
 
     Raises:
         AlignmentError: No frames, timestamps going backwards, a gap longer than
@@ -142,7 +144,7 @@ def align_frames(
             stream=stream,
         )
     check_monotonic(frame_ns, stream=stream, episode=episode)
-    return _by_time(ticks_ns, frame_ns, tolerance_ns, max_hold, stream, episode)
+    return _by_time(ticks_ns, frame_ns, tolerance_ns, max_hold, stream, episode, unit)
 
 
 def _by_index(
@@ -180,7 +182,13 @@ def _by_index(
 
 
 def _by_time(
-    ticks: np.ndarray, frames: np.ndarray, tol: int, max_hold: int, stream: str, episode: str | None
+    ticks: np.ndarray,
+    frames: np.ndarray,
+    tol: int,
+    max_hold: int,
+    stream: str,
+    episode: str | None,
+    unit: str = "frame",
 ) -> StreamAlignment:
     n_ticks = len(ticks)
     # nearest tick of each frame
@@ -200,7 +208,7 @@ def _by_time(
     matched_ticks = best >= 0
     if not matched_ticks.any():
         raise AlignmentError(
-            f"no frame lies within {tol / 1e6:.1f} ms of any control tick (frames span "
+            f"no {unit} lies within {tol / 1e6:.1f} ms of any control tick ({unit}s span "
             f"{(frames[0] - ticks[0]) / 1e9:.3f}..{(frames[-1] - ticks[0]) / 1e9:.3f} s of the clock); "
             "the stream's clock is offset or in another unit (a driver stamping headers with its own "
             "clock: `tacdata inspect` shows each topic's header-minus-log offset, and the source option "
@@ -212,8 +220,8 @@ def _by_time(
     index, worst, worst_at = _fill(best, matched_ticks)
     if worst > max_hold:
         raise AlignmentError(
-            f"{worst} consecutive control ticks have no frame within {tol / 1e6:.1f} ms (more than "
-            f"alignment.max_hold={max_hold}); the stream dropped frames or its timestamps exceed tolerance",
+            f"{worst} consecutive control ticks have no {unit} within {tol / 1e6:.1f} ms (more than "
+            f"alignment.max_hold={max_hold}); the stream dropped {unit}s or its timestamps exceed tolerance",
             episode=episode,
             stream=stream,
             time_s=(int(ticks[worst_at]) - int(ticks[0])) / 1e9,

@@ -178,6 +178,7 @@ def _rows_for_clock(
             max_hold=schema.alignment.max_hold,
             stream=table.name,
             episode=episode,
+            unit="row",
         )
         worst_ms = round(matched.max_offset_ms, 3)
         report = TableReport(rows=len(table), method="timestamps", max_offset_ms=worst_ms, held=matched.held)

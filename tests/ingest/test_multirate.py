@@ -105,7 +105,9 @@ def test_a_slower_topic_is_matched_by_time_and_held(tmp_path: Path) -> None:
 
 def test_a_longer_silence_than_max_hold_is_refused_and_index_mode_keeps_the_old_rule(tmp_path: Path) -> None:
     path = _recording(tmp_path / "gap.mcap", gap_after=5)
-    with pytest.raises(AlignmentError, match=r"stream /gripper.*consecutive control ticks have no"):
+    with pytest.raises(
+        AlignmentError, match=r"stream /gripper.*consecutive control ticks have no row within .* dropped rows"
+    ):
         ingest([path], schema=_schema(), out=tmp_path / "a", workers=1)
     assert ingest([path], schema=_schema(max_hold=12), out=tmp_path / "b", workers=1).ok
     with pytest.raises(SourceError, match=r"row counts disagree: /gripper has \d+ rows but the clock stream"):
