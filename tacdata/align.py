@@ -188,7 +188,7 @@ def _by_time(
     max_hold: int,
     stream: str,
     episode: str | None,
-    unit: str = "frame",
+    unit: str,
 ) -> StreamAlignment:
     n_ticks = len(ticks)
     # nearest tick of each frame

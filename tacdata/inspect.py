@@ -254,9 +254,8 @@ def _probe(store: MessageStore, raw: Any, kind: MessageKind | None, topic: Topic
             builder = TableBuilder(kind, topic.msgtype)
             builder.add(msg, raw.log_time_ns)
             table, _ = builder.build(topic.topic, store.path)
-            names = list(table.columns)
-            topic.columns = names
-            topic.detail = ", ".join(names[:6]) + (f", ... ({len(names)} columns)" if len(names) > 6 else "")
+            topic.columns = list(table.columns)
+            topic.detail = _preview(topic.columns)
     except TacdataError as exc:
         topic.problem = exc.message
 
@@ -271,8 +270,12 @@ def _probe_numbers(msg: Any, topic: TopicReport) -> None:
         return
     if names:
         topic.stream, topic.columns = "numbers", names
-        shown = ", ".join(names[:6]) + (f", ... ({len(names)} columns)" if len(names) > 6 else "")
-        topic.detail = f"{shown} (declare it a `kind: table` stream to read them)"
+        topic.detail = f"{_preview(names)} (declare it a `kind: table` stream to read them)"
+
+
+def _preview(columns: list[str]) -> str:
+    """The first columns of a table, and how many there are when not all are shown."""
+    return ", ".join(columns[:6]) + (f", ... ({len(columns)} columns)" if len(columns) > 6 else "")
 
 
 def format_report(report: InspectReport) -> str:

@@ -168,7 +168,6 @@ def _rows_for_clock(
     if by_time and clock.times_ns is not None and table.time_ns is not None and len(table):
         # topics at their own rates (a 10 Hz gripper on a 30 Hz joint clock): each row to its
         # nearest tick within tolerance, a tick without one holds the previous row, as frames do
-        check_monotonic(table.time_ns, stream=table.name, episode=episode)
         matched = align_frames(
             clock.times_ns,
             table.time_ns,

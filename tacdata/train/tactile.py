@@ -100,13 +100,12 @@ def compute_baseline(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return baseline, noise
 
 
-def gaussian_kernel(sigma: float) -> np.ndarray:
-    """The ``(1, taps)`` float32 kernel ``cv2.GaussianBlur(src32f, (0, 0), sigma)`` builds.
-
-    ``round(8 sigma + 1) | 1`` taps (OpenCV's rule for float images).
-    """
+def gaussian_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The float32 kernel ``cv2.GaussianBlur(src32f, (0, 0), sigma)`` builds, as a ``(1, taps)``
+    row and a ``(taps, 1)`` column (``round(8 sigma + 1) | 1`` taps, OpenCV's rule for floats)."""
     taps = round(sigma * 8 + 1) | 1  # cvRound: half to even, as round()
-    return np.ascontiguousarray(cv2.getGaussianKernel(taps, sigma, cv2.CV_32F).reshape(1, taps))
+    kernel = cv2.getGaussianKernel(taps, sigma, cv2.CV_32F)
+    return np.ascontiguousarray(kernel.reshape(1, taps)), np.ascontiguousarray(kernel.reshape(taps, 1))
 
 
 def gaussian_blur(
@@ -118,14 +117,16 @@ def gaussian_blur(
     ``scratch`` then columns into ``dst`` (``src`` may be ``dst``). Equal to ``GaussianBlur``
     within float32 rounding; about 25% faster on 128x128 (see the module docstring).
     """
-    row = gaussian_kernel(sigma)
     dst = np.empty_like(src) if dst is None else dst
-    _blur(src, row, np.ascontiguousarray(row.T), dst, np.empty_like(src) if scratch is None else scratch)
+    _blur(src, gaussian_kernels(sigma), dst, np.empty_like(src) if scratch is None else scratch)
     return dst
 
 
-def _blur(src: np.ndarray, row: np.ndarray, column: np.ndarray, dst: np.ndarray, scratch: np.ndarray) -> None:
+def _blur(
+    src: np.ndarray, kernels: tuple[np.ndarray, np.ndarray], dst: np.ndarray, scratch: np.ndarray
+) -> None:
     """The two passes of :func:`gaussian_blur`, kernels given (made once per clip)."""
+    row, column = kernels
     cv2.filter2D(src, -1, row, dst=scratch, borderType=cv2.BORDER_REFLECT_101)
     cv2.filter2D(scratch, -1, column, dst=dst, borderType=cv2.BORDER_REFLECT_101)
 
@@ -238,8 +239,7 @@ def _stress_maps(
     minus_one = np.full((h, w), -1.0, dtype=np.float32)
     scale = 2.0 * opts.gain / 255.0
     sigma = float(opts.blur_sigma)
-    row = gaussian_kernel(sigma) if sigma > 0 else None
-    column = None if row is None else np.ascontiguousarray(row.T)
+    kernels = gaussian_kernels(sigma) if sigma > 0 else None
     direct = all(out[k].flags.c_contiguous for k in range(len(out)))
     scratch = None if direct else np.empty((h, w), dtype=np.float32)
     for k in range(len(frames)):
@@ -251,8 +251,8 @@ def _stress_maps(
         cv2.absdiff(m, baseline, dst=m)
         cv2.subtract(m, floor, dst=m)
         cv2.threshold(m, 0.0, 0.0, cv2.THRESH_TOZERO, dst=m)
-        if row is not None and column is not None and cv2.hasNonZero(m):
-            _blur(m, row, column, m, rows)
+        if kernels is not None and cv2.hasNonZero(m):
+            _blur(m, kernels, m, rows)
         cv2.scaleAdd(m, scale, minus_one, dst=m)
         cv2.threshold(m, 1.0, 0.0, cv2.THRESH_TRUNC, dst=m)
         if scratch is not None:

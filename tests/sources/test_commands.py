@@ -7,14 +7,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
-from typer.testing import CliRunner
 
-from tacdata.cli.main import app
 from tacdata.errors import DecodeError, SourceError
 from tacdata.sources import open_episodes
 from tacdata.sources.messages import MessageEpisode
-from tests.sources.test_geometry import T0, _ros2_mcap, _stamped, joint_states
+from tests.sources.test_geometry import T0, _ros2_mcap, _stamped, drafted, joint_states
 
 
 def _types() -> Any:
@@ -97,11 +94,8 @@ def test_schema_draft_takes_a_trajectory_topic_as_the_action(tmp_path: Path) -> 
             "/joint_states": ("sensor_msgs/msg/JointState", joints),
         },
     )
-    out = tmp_path / "arm.yaml"
-    result = CliRunner().invoke(app, ["schema", "draft", str(path), "--out", str(out)])
-    assert result.exit_code == 0, result.output
-    features = yaml.safe_load(out.read_text())["features"]
-    streams = yaml.safe_load(out.read_text())["streams"]
+    schema = drafted(path, tmp_path / "arm.yaml")
+    features, streams = schema["features"], schema["streams"]
     assert streams[features["observation.state"]["stream"]]["key"] == "/joint_states"
     assert streams[features["action"]["stream"]]["key"] == "/joint_trajectory"
     assert [c["column"] for c in features["action"]["columns"]] == ["position/j1", "position/j2"]

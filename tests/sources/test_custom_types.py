@@ -22,6 +22,7 @@ from tacdata.sources import open_episodes
 from tacdata.sources.messages import MessageEpisode
 from tacdata.sources.messages.fields import MAX_NUMBERS, NumericLayout
 from tests.conftest import REPO
+from tests.sources.test_geometry import drafted
 
 T0 = 1_700_000_000_000_000_000
 
@@ -464,9 +465,7 @@ def test_draft_takes_a_gripper_status_of_its_own_type_as_the_gripper(tmp_path: P
         },
     )
     out = tmp_path / "rig.yaml"
-    result = CliRunner().invoke(app, ["schema", "draft", str(path), "-o", str(out)])
-    assert result.exit_code == 0, result.output
-    doc = yaml.safe_load(out.read_text())
+    doc = drafted(path, out)
     (name,) = [n for n, spec in doc["streams"].items() if spec["key"] == "/gripper/status"]
     assert doc["gripper"]["stream"] == name and doc["gripper"]["column"] == "width"
     assert all(spec["key"] != "/franka_state" for spec in doc["streams"].values())  # named in the notes only

@@ -64,6 +64,16 @@ def _stamped(i: int) -> tuple[Any, dict[str, Any]]:
     }
 
 
+def drafted(path: Path, out: Path) -> dict[str, Any]:
+    """``tacdata schema draft PATH --out OUT`` (it must succeed) and the schema it wrote."""
+    import yaml
+
+    result = CliRunner().invoke(app, ["schema", "draft", str(path), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    doc: dict[str, Any] = yaml.safe_load(out.read_text())
+    return doc
+
+
 def joint_states(n: int) -> list[Any]:
     """``n`` JointState messages of joints ``j1``, ``j2`` on :func:`_stamped`'s headers."""
     from rosbags.typesys import Stores, get_typestore
@@ -151,7 +161,6 @@ def test_unstamped_json_pose_uses_log_time_and_missing_fields_are_named(tmp_path
 
 
 def test_schema_draft_keeps_joint_states_as_the_state_and_names_pose_columns(tmp_path: Path) -> None:
-    import yaml
     from rosbags.typesys import Stores, get_typestore
 
     types = get_typestore(Stores.ROS2_HUMBLE).types
@@ -166,10 +175,7 @@ def test_schema_draft_keeps_joint_states_as_the_state_and_names_pose_columns(tmp
             "/joint_states": ("sensor_msgs/msg/JointState", joints),
         },
     )
-    out = tmp_path / "rig.yaml"
-    result = CliRunner().invoke(app, ["schema", "draft", str(path), "--out", str(out)])
-    assert result.exit_code == 0, result.output
-    schema = yaml.safe_load(out.read_text())
+    schema = drafted(path, tmp_path / "rig.yaml")
     state = schema["features"]["observation.state"]
     assert [c["column"] for c in state["columns"]] == ["position/j1", "position/j2"]
     pose = next(f for k, f in schema["features"].items() if "ee_pose" in k)

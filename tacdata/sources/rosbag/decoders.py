@@ -41,8 +41,7 @@ def ros_type_name(name: str) -> str:
     return "/".join(parts)
 
 
-@cache
-def standard_typestore(ros_version: int) -> Any:
+def _new_standard_typestore(ros_version: int) -> Any:
     """rosbags' typestore of ROS 1 Noetic or the latest ROS 2, plus Foxglove's video message."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -50,6 +49,10 @@ def standard_typestore(ros_version: int) -> Any:
     text = FOXGLOVE_VIDEO_ROS1 if ros_version == 1 else FOXGLOVE_VIDEO_ROS2
     store.register(get_types_from_msg(text, FOXGLOVE_VIDEO))
     return store
+
+
+#: The standard typestore of a ROS version, shared (rosbags compiles code per type).
+standard_typestore = cache(_new_standard_typestore)
 
 
 def _own_typestore(connection: Any, typename: str, *, ros_version: int = 1) -> Any | None:
@@ -87,12 +90,12 @@ def _typestore_from(is_msg: bool, data: str, typename: str) -> Any:
 
 @cache
 def folder_typestore(msg_paths: tuple[str, ...], ros_version: int) -> tuple[Any, dict[str, Path]]:
-    """The standard typestore plus every ``<package>/msg/<Name>.msg`` under ``msg_paths``.
+    """:func:`standard_typestore`'s types plus every ``<package>/msg/<Name>.msg`` under ``msg_paths``.
 
     Also returns each type's file. Files that do not parse are left out (the type then stays
     unknown and its error names the folders searched).
     """
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from rosbags.typesys import get_types_from_msg
 
     files: dict[str, Path] = {}
     for folder in msg_paths:
@@ -102,7 +105,7 @@ def folder_typestore(msg_paths: tuple[str, ...], ros_version: int) -> tuple[Any,
         for msg in sorted(root.rglob("*.msg")):
             if msg.parent.name == "msg":
                 files.setdefault(f"{msg.parent.parent.name}/msg/{msg.stem}", msg)
-    store = get_typestore(Stores.ROS1_NOETIC if ros_version == 1 else Stores.LATEST)
+    store = _new_standard_typestore(ros_version)  # a store of its own: the shared one stays standard
     found: dict[str, Any] = {}
     for name, path in files.items():
         if name in store.fielddefs:

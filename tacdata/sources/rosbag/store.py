@@ -132,20 +132,19 @@ class BagStore:
                 "before the cut (or rebuild metadata.yaml with `ros2 bag reindex`)",
                 file=self._path,
             )
-        scan = self._salvage = salvage(self._path, zstd=message_zstd(self._path))
-        self._connections = scan.connections
-        self._start, self._end, self._count = scan.start_ns, scan.end_ns, scan.message_count
-        kinds = sorted({kind for kind, *_ in scan.files})
-        self._facts = {"format": "rosbag2", "storage": "/".join(kinds), "truncated": True, "damage": why}
-        self._plan = None
+        self._read_storage(truncated=True, damage=why)
 
     def _storage_only(self, why: str) -> None:
         """Read a closed ROS 2 bag from its storage files, as :meth:`_salvage_ros2` does."""
+        self._read_storage(read=f"from storage ({why})")
+
+    def _read_storage(self, **facts: Any) -> None:
+        """Take the bag's messages from its storage files alone (:func:`salvage`); ``facts`` say why."""
         scan = self._salvage = salvage(self._path, zstd=message_zstd(self._path))
         self._connections = scan.connections
         self._start, self._end, self._count = scan.start_ns, scan.end_ns, scan.message_count
         kinds = sorted({kind for kind, *_ in scan.files})
-        self._facts = {"format": "rosbag2", "storage": "/".join(kinds), "read": f"from storage ({why})"}
+        self._facts = {"format": "rosbag2", "storage": "/".join(kinds), **facts}
         self._plan = None
 
     def _open(self) -> Any:
