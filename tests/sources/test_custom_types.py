@@ -474,3 +474,25 @@ def test_draft_takes_a_gripper_status_of_its_own_type_as_the_gripper(tmp_path: P
 
     (ep,) = open_episodes(path, schema=load_schema(out))
     assert ep.read_table("/gripper/status").columns["width"][0] == pytest.approx(0.08)
+
+
+def test_msg_paths_keep_every_standard_type(tmp_path: Path) -> None:
+    """A store with msg_paths is the standard one plus the folders' types (Foxglove's video too)."""
+    from tacdata.sources.rosbag.decoders import FOXGLOVE_VIDEO, folder_typestore, standard_typestore
+
+    msg = tmp_path / "franka_msgs" / "msg"
+    msg.mkdir(parents=True)
+    (msg / "FrankaState.msg").write_text(FRANKA)
+    for ros in (1, 2):
+        store, files = folder_typestore((str(tmp_path),), ros)
+        assert (
+            set(standard_typestore(ros).fielddefs) <= set(store.fielddefs)
+            and FOXGLOVE_VIDEO in store.fielddefs
+        )
+        assert (
+            "franka_msgs/msg/FrankaState" in store.fielddefs
+            and files["franka_msgs/msg/FrankaState"] == msg / "FrankaState.msg"
+        )
+        assert (
+            "franka_msgs/msg/FrankaState" not in standard_typestore(ros).fielddefs
+        )  # the shared one untouched
